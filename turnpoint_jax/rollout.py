@@ -1,0 +1,232 @@
+"""One control step of the method and whole rollouts, batched over worlds (and gains) with vmap.
+
+``step`` is written for one robot in one world. ``rollout`` scans it over the horizon; ``simulate`` vmaps
+rollouts over a batch of worlds and is jitted once per static configuration. Without per-step records the
+batch runs in chunks of ``cfg.chunk_steps`` with an early exit once every world is done, so worlds that
+finish early do not pay for the whole horizon. A finished rollout's state is frozen, so a world's result
+does not depend on the batch it runs in.
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from turnpoint_jax.control import control_law, lyapunov, tracking_error
+from turnpoint_jax.corners import extract_corners
+from turnpoint_jax.geometry import safe_atan2, safe_norm
+from turnpoint_jax.raycast import raycast
+from turnpoint_jax.robot import clearance, integrate, saturate
+from turnpoint_jax.turning_point import drc_tangent, search
+from turnpoint_jax.types import (
+    MODE_LOCAL_MINIMUM,
+    MODE_STRAIGHT,
+    MODE_TURNING,
+    Gains,
+    Result,
+    Scan,
+    SimConfig,
+    SimState,
+    StepRecord,
+    World,
+)
+from turnpoint_jax.velocity import next_angular_velocity, next_linear_velocity
+
+#: Times ``simulate`` was traced, per static configuration (for compile-once checks).
+TRACE_COUNT: collections.Counter = collections.Counter()
+
+
+class Plan(NamedTuple):
+    """What the method asks of the robot at one step."""
+
+    via: Array  # (3,) [m, m, rad] next via pose p_nv
+    v_nv: Array  # () [m/s] next heading velocity
+    w_nv: Array  # () [rad/s] angular velocity of the via pose
+    turning_point: Array  # (2,) [m] p_t (the goal in straight mode)
+    side: Array  # () int32 +1 / -1
+    mode: Array  # () int32
+    memory: Array  # () int32 remembered local-minimum side
+
+
+def plan(
+    pose: Array, memory: Array, scan: Scan, world: World, gains: Gains, cfg: SimConfig
+) -> Plan:
+    """Turning-point search, next via pose (section 4) and velocity field (section 6) for one scan."""
+    corners, groups = extract_corners(scan, cfg)
+    tp = search(pose, world.goal, scan, corners, groups, memory, gains, cfg)
+    straight = tp.mode == MODE_STRAIGHT
+    to_goal = world.goal - pose[:2]
+    goal_via = jnp.concatenate([world.goal, safe_atan2(to_goal[1], to_goal[0])[None]])
+    drc_via, inside = drc_tangent(pose, tp.point, tp.side, gains.RD)
+    via = jnp.where(straight, goal_via, drc_via)
+    d_ct = jnp.where(straight, jnp.inf, safe_norm(tp.point - pose[:2]))
+    v_nv = next_linear_velocity(
+        safe_norm(pose[:2] - world.start[:2]), safe_norm(to_goal), d_ct, gains
+    )
+    w_nv = next_angular_velocity(v_nv, inside & ~straight, tp.side, gains)
+    return Plan(via, v_nv, w_nv, tp.point, tp.side, tp.mode, tp.memory)
+
+
+def init_state(world: World, key: Array) -> SimState:
+    """The robot at rest at the world's start."""
+    zero = jnp.zeros((), world.start.dtype)
+    izero = jnp.zeros((), jnp.int32)
+    return SimState(
+        pose=world.start,
+        v=zero,
+        w=zero,
+        memory=izero,
+        t=zero,
+        done=jnp.array(False),
+        reached=jnp.array(False),
+        collided=jnp.array(False),
+        time_to_goal=zero,
+        path_length=zero,
+        min_clearance=jnp.full((), jnp.inf, world.start.dtype),
+        turning_steps=izero,
+        local_minimum_steps=izero,
+        local_minima=izero,
+        key=key,
+    )
+
+
+def step(
+    state: SimState, world: World, gains: Gains, cfg: SimConfig
+) -> tuple[SimState, StepRecord]:
+    """One control period: scan, plan, control, saturate, move, check collision and arrival."""
+    key, noise_key = jax.random.split(state.key)
+    scan = raycast(state.pose, world, cfg, noise_key if cfg.range_noise_std > 0.0 else None)
+    p = plan(state.pose, state.memory, scan, world, gains, cfg)
+    e = tracking_error(state.pose, p.via)
+    v_cmd, w_cmd = control_law(e, p.v_nv, p.w_nv, gains)
+    v, w = saturate(v_cmd, w_cmd, state.v, state.w, gains.Vmax, cfg)
+    pose = integrate(state.pose, v, w, cfg.dt)
+
+    clear = clearance(pose[:2], world, cfg.radius)
+    collided = clear < 0.0
+    reached = ~collided & (safe_norm(pose[:2] - world.goal) <= world.goal_radius)
+    t = state.t + cfg.dt
+    out_of_time = t >= cfg.max_time - 0.5 * cfg.dt
+    entered_minimum = (p.mode == MODE_LOCAL_MINIMUM) & (state.memory == 0)
+    new = SimState(
+        pose=pose,
+        v=v,
+        w=w,
+        memory=p.memory,
+        t=t,
+        done=collided | reached | out_of_time,
+        reached=reached,
+        collided=collided,
+        time_to_goal=t,
+        path_length=state.path_length + jnp.abs(v) * cfg.dt,
+        min_clearance=jnp.minimum(state.min_clearance, clear),
+        turning_steps=state.turning_steps + (p.mode == MODE_TURNING),
+        local_minimum_steps=state.local_minimum_steps + (p.mode == MODE_LOCAL_MINIMUM),
+        local_minima=state.local_minima + entered_minimum,
+        key=key,
+    )
+    # A finished rollout stays as it ended.
+    new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
+    record = StepRecord(
+        pose=state.pose,
+        v=v,
+        w=w,
+        v_nv=p.v_nv,
+        mode=p.mode,
+        turning_point=p.turning_point,
+        via=p.via,
+        lyapunov=lyapunov(e, gains),
+        done=state.done,
+    )
+    return new, record
+
+
+def result(state: SimState) -> Result:
+    """Per-rollout outcome from a final state."""
+    return Result(
+        reached=state.reached,
+        collided=state.collided,
+        timed_out=~state.reached & ~state.collided,
+        time_to_goal=state.time_to_goal,
+        path_length=state.path_length,
+        mean_speed=state.path_length / jnp.maximum(state.t, 1e-9),
+        min_clearance=state.min_clearance,
+        final_pose=state.pose,
+        turning_steps=state.turning_steps,
+        local_minimum_steps=state.local_minimum_steps,
+        local_minima=state.local_minima,
+    )
+
+
+def rollout(world: World, gains: Gains, cfg: SimConfig, key: Array) -> tuple[Result, StepRecord]:
+    """Scan ``step`` over the whole horizon for one world; records have a leading time axis."""
+    final, records = jax.lax.scan(
+        lambda s, _: step(s, world, gains, cfg), init_state(world, key), None, length=cfg.num_steps
+    )
+    return result(final), records
+
+
+def _rollout_early_exit(worlds: World, gains: Gains, cfg: SimConfig, keys: Array, gains_axis):
+    """Batched rollout in chunks of ``cfg.chunk_steps``, stopping once every world is done."""
+    batched_step = jax.vmap(lambda s, w, g: step(s, w, g, cfg)[0], in_axes=(0, 0, gains_axis))
+    state = jax.vmap(init_state)(worlds, keys)
+    num_chunks = -(-cfg.num_steps // cfg.chunk_steps)
+
+    def chunk(carry):
+        i, s = carry
+        s, _ = jax.lax.scan(
+            lambda s, _: (batched_step(s, worlds, gains), None), s, None, length=cfg.chunk_steps
+        )
+        return i + 1, s
+
+    def running(carry):
+        i, s = carry
+        return (i < num_chunks) & ~jnp.all(s.done)
+
+    _, state = jax.lax.while_loop(running, chunk, (jnp.array(0), state))
+    return jax.vmap(result)(state)
+
+
+@functools.partial(jax.jit, static_argnames=("cfg", "gains_batched"))
+def _simulate(worlds, gains, keys, *, cfg, gains_batched):
+    TRACE_COUNT[cfg] += 1
+    gains_axis = 0 if gains_batched else None
+    if cfg.record:
+        return jax.vmap(lambda w, g, k: rollout(w, g, cfg, k), in_axes=(0, gains_axis, 0))(
+            worlds, gains, keys
+        )
+    return _rollout_early_exit(worlds, gains, cfg, keys, gains_axis), None
+
+
+def simulate(
+    worlds: World,
+    gains: Gains,
+    cfg: SimConfig | None = None,
+    *,
+    keys: Array | None = None,
+    gains_batched: bool = False,
+) -> tuple[Result, StepRecord | None]:
+    """Run the method on a batch of worlds.
+
+    Args:
+      worlds: batched worlds from ``pack_worlds`` (leading axis B).
+      gains: one set of gains for every world, or one per world with ``gains_batched=True``.
+      cfg: static configuration (default ``SimConfig()``).
+      keys: (B, ...) PRNG keys for range noise, one per world; default: all ``PRNGKey(0)``.
+      gains_batched: gains carry a leading axis B.
+
+    Returns:
+      (results, records): batched ``Result`` (B,), and with ``cfg.record`` the per-step ``StepRecord``
+      (B, T, ...); otherwise None.
+    """
+    cfg = SimConfig() if cfg is None else cfg
+    batch = worlds.start.shape[0]
+    if keys is None:
+        keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))
+    gains = jax.tree.map(lambda g: jnp.asarray(g, worlds.start.dtype), gains)
+    return _simulate(worlds, gains, keys, cfg=cfg, gains_batched=gains_batched)

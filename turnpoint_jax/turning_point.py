@@ -1,0 +1,273 @@
+"""The turning-point search (METHOD.md sections 2-4) as masked, fixed-iteration steps.
+
+Candidates are the end points of free segments, one slot per beam and flank:
+* a group's first point (a gap on its right, lower beam indices) is passed with the point on the robot's
+  left: side +1, the robot circles it counter-clockwise;
+* a group's last point (a gap on its left) is passed on the robot's right: side -1, clockwise.
+Each candidate knows its free segment (``gap``) and the segment's width. A2-A3 pick the cheapest detour
+among wide-enough segments, B1 drops the segment if the passage across the line to it is too narrow and
+tries the next one (at most ``max_segment_tries``), B2 replaces the candidate by intruding corners (at most
+``path_test_iterations`` times). With no passage, the local-minimum rule takes an end point of the scan,
+on the remembered side (the weight method).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from turnpoint_jax.corners import Groups
+from turnpoint_jax.geometry import (
+    cross,
+    dot,
+    point_segment_distance,
+    safe_atan2,
+    safe_norm,
+    wrap_angle,
+)
+from turnpoint_jax.types import (
+    MODE_LOCAL_MINIMUM,
+    MODE_STRAIGHT,
+    MODE_TURNING,
+    Corners,
+    Gains,
+    Scan,
+    SimConfig,
+    TurningPoint,
+)
+
+LEFT = 1  # remembered local-minimum side: escape around the scan's left end point p_le
+RIGHT = -1  # escape around its right end point p_re
+
+
+class Candidates(NamedTuple):
+    """End points of free segments, 2K slots: K group starts, then K group ends."""
+
+    points: Array  # (2K, 2) [m]
+    side: Array  # (2K,) int32, +1 keep on the robot's left, -1 on its right
+    gap: Array  # (2K,) int32 id of the free segment (beam index of the group start after the gap)
+    width: Array  # (2K,) [m] distance between the free segment's two end points
+    beam: Array  # (2K,) int32 beam of the point
+    valid: Array  # (2K,) bool
+
+
+def corridor_free(pose: Array, goal: Array, scan: Scan, cfg: SimConfig) -> Array:
+    """Straight-motion test: no scan point in the robot-wide corridor to the goal, goal in view (9.2)."""
+    bearing = wrap_angle(safe_atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2])
+    in_view = jnp.abs(bearing) <= cfg.fov / 2.0
+    dist = point_segment_distance(scan.points, pose[:2], goal)
+    blocked = jnp.any(scan.hit & (dist < cfg.radius))
+    return in_view & ~blocked
+
+
+def free_segment_candidates(scan: Scan, groups: Groups, cfg: SimConfig) -> Candidates:
+    """Both flanking points of every free segment of the scanning line (METHOD.md A1, 8.4)."""
+    k = scan.hit.shape[0]
+    idx = jnp.arange(k, dtype=jnp.int32)
+    # Points of the edge beams at maximum range close the free segments at the field-of-view edges.
+    right_edge = _edge_point(scan, 0, cfg)
+    left_edge = _edge_point(scan, k - 1, cfg)
+    last_hit_before = jax.lax.cummax(jnp.where(scan.hit, idx, -1), axis=0)
+    last_hit_before = jnp.concatenate([jnp.array([-1], jnp.int32), last_hit_before[:-1]])
+    first_hit_after = jax.lax.cummin(jnp.where(scan.hit, idx, k), axis=0, reverse=True)
+    first_hit_after = jnp.concatenate([first_hit_after[1:], jnp.array([k], jnp.int32)])
+
+    # A group start with a gap on its right (every start but one at beam 0).
+    start_ok = groups.start & (idx > 0)
+    start_partner = jnp.where(
+        (last_hit_before >= 0)[:, None],
+        scan.points[jnp.clip(last_hit_before, 0, k - 1)],
+        right_edge,
+    )
+    # A group end with a gap on its left.
+    end_ok = groups.end & (idx < k - 1)
+    end_partner = jnp.where(
+        (first_hit_after < k)[:, None], scan.points[jnp.clip(first_hit_after, 0, k - 1)], left_edge
+    )
+    points = jnp.concatenate([scan.points, scan.points])
+    partners = jnp.concatenate([start_partner, end_partner])
+    return Candidates(
+        points=points,
+        side=jnp.concatenate([jnp.ones(k, jnp.int32), -jnp.ones(k, jnp.int32)]),
+        gap=jnp.concatenate([idx, first_hit_after]),
+        width=safe_norm(points - partners),
+        beam=jnp.concatenate([idx, idx]),
+        valid=jnp.concatenate([start_ok, end_ok]),
+    )
+
+
+def _edge_point(scan: Scan, beam: int, cfg: SimConfig) -> Array:
+    direction = jnp.stack([jnp.cos(scan.angles[beam]), jnp.sin(scan.angles[beam])])
+    origin = scan.points[beam] - scan.ranges[beam] * direction
+    return origin + cfg.max_range * direction
+
+
+def passage_too_narrow(
+    pose: Array, target: Array, target_beam: Array, side: Array, corners: Corners, cfg: SimConfig
+) -> Array:
+    """B1 robot entrance test: smallest distance across the line p_c p_tt below the robot diameter.
+
+    Corners on the two sides of the line (the candidate itself on its own side), nearer than
+    |p_c p_tt| plus a diameter (9.2), are compared point to point and point to the segment joining two
+    consecutive corners of one group on the other side.
+    """
+    diameter = 2.0 * cfg.radius
+    line = target - pose[:2]
+    rel = corners.points - pose[:2]
+    near = corners.valid & (safe_norm(rel) < safe_norm(line) + diameter)
+    is_target = corners.beam == target_beam
+    left = jnp.where(is_target, side > 0, cross(line, rel) >= 0.0)
+    a_left = near & left
+    a_right = near & ~left
+
+    pair = safe_norm(corners.points[:, None, :] - corners.points[None, :, :])  # (M, M)
+    across = a_left[:, None] & a_right[None, :]
+    point_point = jnp.min(jnp.where(across, pair, jnp.inf))
+
+    # Segments between consecutive corners of one group, both ends on one side.
+    seg_a, seg_b = corners.points[:-1], corners.points[1:]
+    linked = corners.valid[:-1] & corners.valid[1:] & (corners.group[:-1] == corners.group[1:])
+    seg_left = linked & a_left[:-1] & a_left[1:]
+    seg_right = linked & a_right[:-1] & a_right[1:]
+    d = point_segment_distance(corners.points[:, None, :], seg_a[None], seg_b[None])  # (M, M-1)
+    to_right_seg = a_left[:, None] & seg_right[None, :]
+    to_left_seg = a_right[:, None] & seg_left[None, :]
+    point_segment = jnp.min(jnp.where(to_right_seg | to_left_seg, d, jnp.inf))
+    return jnp.minimum(point_point, point_segment) < diameter
+
+
+def drc_tangent(pose: Array, centre: Array, side: Array, radius: Array) -> tuple[Array, Array]:
+    """Tangent from the robot to the DRC, leaving the centre on ``side`` (+1 left, -1 right).
+
+    Returns:
+      (via_pose (3,), inside): the tangent point with the tangent's direction, and whether the robot is
+      on or inside the circle, where the via pose is the robot's projection on the circle, heading along
+      the circle in the direction of the turn.
+    """
+    rel = centre - pose[:2]
+    d = safe_norm(rel)
+    phi = safe_atan2(rel[1], rel[0])
+    inside = d <= radius
+    alpha = jnp.arcsin(jnp.clip(radius / jnp.where(d > 0.0, d, 1.0), 0.0, 1.0))
+    heading = phi - side * alpha
+    reach = jnp.sqrt(jnp.maximum(d * d - radius * radius, 0.0))
+    tangent = pose[:2] + reach * jnp.stack([jnp.cos(heading), jnp.sin(heading)])
+    # On the circle: nearest point of the circle, moving counter-clockwise for side +1.
+    out = phi + jnp.pi  # direction from the centre to the robot
+    on_circle = centre + radius * jnp.stack([jnp.cos(out), jnp.sin(out)])
+    circle_heading = out + side * (jnp.pi / 2.0)
+    via_xy = jnp.where(inside, on_circle, tangent)
+    via_heading = wrap_angle(jnp.where(inside, circle_heading, heading))
+    return jnp.concatenate([via_xy, via_heading[None]]), inside
+
+
+def path_test(
+    pose: Array,
+    target: Array,
+    target_beam: Array,
+    side: Array,
+    corners: Corners,
+    gains: Gains,
+    cfg: SimConfig,
+) -> tuple[Array, Array, Array]:
+    """B2: move the candidate to intruding corners until the tangent path clears every corner by R_D.
+
+    An intruder is a corner nearer to the robot than the candidate, ahead along the path (9.2), closer to
+    the straight path from the robot to the DRC tangent point than R_D. The candidate moves to the intruder
+    nearest to it, passed on the side of the path where that corner lies.
+    """
+
+    def body(_, carry):
+        point, beam, s = carry
+        via, inside = drc_tangent(pose, point, s, gains.RD)
+        path = via[:2] - pose[:2]
+        rel = corners.points - pose[:2]
+        dist_path = point_segment_distance(corners.points, pose[:2], via[:2])
+        intrude = (
+            corners.valid
+            & (corners.beam != beam)
+            & (safe_norm(rel) < safe_norm(point - pose[:2]))
+            & (dot(rel, path) > 0.0)
+            & (dist_path < gains.RD)
+            & ~inside
+        )
+        j = jnp.argmin(jnp.where(intrude, safe_norm(corners.points - point), jnp.inf))
+        move = jnp.any(intrude)
+        new_side = jnp.where(cross(path, rel[j]) > 0.0, 1, -1).astype(jnp.int32)
+        return (
+            jnp.where(move, corners.points[j], point),
+            jnp.where(move, corners.beam[j], beam),
+            jnp.where(move, new_side, s),
+        )
+
+    return jax.lax.fori_loop(0, cfg.path_test_iterations, body, (target, target_beam, side))
+
+
+def search(
+    pose: Array,
+    goal: Array,
+    scan: Scan,
+    corners: Corners,
+    groups: Groups,
+    memory: Array,
+    gains: Gains,
+    cfg: SimConfig,
+) -> TurningPoint:
+    """One turning-point decision for one robot (METHOD.md sections 2-3).
+
+    Args:
+      pose: (3,) robot pose.
+      goal: (2,) goal position.
+      scan, corners, groups: this step's scan and its segmentation.
+      memory: () int32 remembered local-minimum side (0 none, LEFT or RIGHT).
+      gains: for R_D.
+      cfg: static configuration.
+
+    Returns:
+      The turning point (the goal in straight mode), its side, the mode and the updated memory.
+    """
+    straight = corridor_free(pose, goal, scan, cfg) | ~jnp.any(scan.hit)
+    cand = free_segment_candidates(scan, groups, cfg)
+    detour = safe_norm(cand.points - pose[:2]) + safe_norm(goal - cand.points)
+    alive0 = cand.valid & (cand.width > 2.0 * cfg.radius)
+
+    def try_segment(_, carry):
+        alive, found, pick = carry
+        i = jnp.argmin(jnp.where(alive, detour, jnp.inf))
+        live = jnp.any(alive) & ~found
+        narrow = passage_too_narrow(pose, cand.points[i], cand.beam[i], cand.side[i], corners, cfg)
+        accept = live & ~narrow
+        alive = jnp.where(live & narrow, alive & (cand.gap != cand.gap[i]), alive)
+        return alive, found | accept, jnp.where(accept, i, pick)
+
+    _, found, pick = jax.lax.fori_loop(
+        0, cfg.max_segment_tries, try_segment, (alive0, jnp.array(False), jnp.array(0))
+    )
+    point, _, side = path_test(
+        pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg
+    )
+
+    # Local minimum: the extreme returned points, on the remembered side once one is chosen.
+    k = scan.hit.shape[0]
+    idx = jnp.arange(k)
+    left_end = scan.points[jnp.max(jnp.where(scan.hit, idx, -1)).clip(0)]
+    right_end = scan.points[jnp.min(jnp.where(scan.hit, idx, k)).clip(max=k - 1)]
+    left_cost = safe_norm(left_end - pose[:2]) + safe_norm(goal - left_end)
+    right_cost = safe_norm(right_end - pose[:2]) + safe_norm(goal - right_end)
+    fresh = jnp.where(left_cost <= right_cost, LEFT, RIGHT)
+    escape = jnp.where(memory != 0, memory, fresh).astype(jnp.int32)
+    minimum_point = jnp.where(escape == LEFT, left_end, right_end)
+    # Escaping around the left end keeps it on the robot's right, and the other way round.
+    minimum_side = -escape
+
+    mode = jnp.where(straight, MODE_STRAIGHT, jnp.where(found, MODE_TURNING, MODE_LOCAL_MINIMUM))
+    is_min = mode == MODE_LOCAL_MINIMUM
+    return TurningPoint(
+        point=jnp.where(straight, goal, jnp.where(is_min, minimum_point, point)),
+        side=jnp.where(is_min, minimum_side, side).astype(jnp.int32),
+        mode=mode.astype(jnp.int32),
+        memory=jnp.where(straight, 0, jnp.where(is_min, escape, memory)).astype(jnp.int32),
+    )
