@@ -53,9 +53,7 @@ class Plan(NamedTuple):
     memory: Array  # () int32 remembered local-minimum side
 
 
-def plan(
-    pose: Array, memory: Array, scan: Scan, world: World, gains: Gains, cfg: SimConfig
-) -> Plan:
+def plan(pose: Array, memory: Array, scan: Scan, world: World, gains: Gains, cfg: SimConfig) -> Plan:
     """Turning-point search, next via pose (section 4) and velocity field (section 6) for one scan."""
     corners, groups = extract_corners(scan, cfg)
     tp = search(pose, world.goal, scan, corners, groups, memory, gains, cfg)
@@ -65,9 +63,7 @@ def plan(
     drc_via, inside = drc_tangent(pose, tp.point, tp.side, gains.RD)
     via = jnp.where(straight, goal_via, drc_via)
     d_ct = jnp.where(straight, jnp.inf, safe_norm(tp.point - pose[:2]))
-    v_nv = next_linear_velocity(
-        safe_norm(pose[:2] - world.start[:2]), safe_norm(to_goal), d_ct, gains
-    )
+    v_nv = next_linear_velocity(safe_norm(pose[:2] - world.start[:2]), safe_norm(to_goal), d_ct, gains)
     w_nv = next_angular_velocity(v_nv, inside & ~straight, tp.side, gains)
     return Plan(via, v_nv, w_nv, tp.point, tp.side, tp.mode, tp.memory)
 
@@ -95,9 +91,7 @@ def init_state(world: World, key: Array) -> SimState:
     )
 
 
-def step(
-    state: SimState, world: World, gains: Gains, cfg: SimConfig
-) -> tuple[SimState, StepRecord]:
+def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[SimState, StepRecord]:
     """One control period: scan, plan, control, saturate, move, check collision and arrival."""
     key, noise_key = jax.random.split(state.key)
     scan = raycast(state.pose, world, cfg, noise_key if cfg.range_noise_std > 0.0 else None)

@@ -246,9 +246,7 @@ def search(
     _, found, pick = jax.lax.fori_loop(
         0, cfg.max_segment_tries, try_segment, (alive0, jnp.array(False), jnp.array(0))
     )
-    point, _, side = path_test(
-        pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg
-    )
+    point, _, side = path_test(pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg)
 
     # Local minimum: the extreme returned points, on the remembered side once one is chosen.
     k = scan.hit.shape[0]

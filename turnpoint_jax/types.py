@@ -117,9 +117,7 @@ class SimConfig:
     max_time: float = 90.0  # [s] horizon of a rollout
     # Scan segmentation and corner extraction (METHOD.md A1, 8.4, 9.2).
     break_distance: float = 0.5  # [m] consecutive returns farther apart start a new group
-    split_threshold: float = (
-        0.05  # [m] iterative end-point fit splits while a point is this far off
-    )
+    split_threshold: float = 0.05  # [m] iterative end-point fit splits while a point is this far off
     split_iterations: int = 6  # rounds of splitting (each round splits every piece at once)
     max_corners: int = 48  # capacity of the corner list of one scan
     # Turning-point search (METHOD.md A2-B2).
