@@ -16,7 +16,10 @@ import jax.numpy as jnp
 from jax import Array
 
 from turnpoint_jax.geometry import cross, safe_norm
+from turnpoint_jax.masked import last_index, next_index, pack_indices, running_max
 from turnpoint_jax.types import Corners, Scan, SimConfig
+
+_DIST_SCALE = 32.0  # [m] chord distances are below twice the 8 m range; larger ones clip
 
 
 class Groups(NamedTuple):
@@ -37,8 +40,7 @@ def find_groups(scan: Scan, cfg: SimConfig) -> Groups:
     jump_after = jnp.concatenate([gap, jnp.array([True])])
     start = hit & (~prev_hit | jump_before)
     end = hit & (~next_hit | jump_after)
-    idx = jnp.arange(hit.shape[0], dtype=jnp.int32)
-    group = jax.lax.cummax(jnp.where(start, idx, -1), axis=0)
+    group = last_index(start)
     return Groups(start=start, end=end, group=jnp.where(hit, group, -1))
 
 
@@ -53,21 +55,28 @@ def _chord_distance(p: Array, a: Array, b: Array) -> Array:
 def corner_mask(scan: Scan, groups: Groups, cfg: SimConfig) -> Array:
     """(K,) bool: beams whose points are corners (group ends and iterative end-point fit splits)."""
     k = scan.hit.shape[0]
-    idx = jnp.arange(k, dtype=jnp.int32)
+    levels = (2**31 - 1) // (k + 2) - 1  # distance levels per piece that keep the key in int32
 
     def split_round(corner, _):
-        prev_c = jax.lax.cummax(jnp.where(corner, idx, -1), axis=0)
-        next_c = jax.lax.cummin(jnp.where(corner, idx, k), axis=0, reverse=True)
+        prev_c = last_index(corner)
+        next_c = next_index(corner)
         inside = scan.hit & ~corner & (prev_c >= 0) & (next_c < k)
         pa = scan.points[jnp.clip(prev_c, 0, k - 1)]
         pb = scan.points[jnp.clip(next_c, 0, k - 1)]
-        dist = jnp.where(inside, _chord_distance(scan.points, pa, pb), -1.0)
-        piece = jnp.clip(prev_c, 0, k - 1)
-        piece_max = jax.ops.segment_max(dist, piece, num_segments=k)
-        is_max = inside & (dist >= piece_max[piece]) & (dist > cfg.split_threshold)
+        dist = jnp.where(inside, _chord_distance(scan.points, pa, pb), 0.0)
+        # Farthest point of each piece without a scatter: an integer key that orders pieces first and
+        # distances (quantised to a few micrometres) second, so a running max restarts at every piece;
+        # the key at a piece's last point is the piece's maximum.
+        piece = jnp.cumsum(corner.astype(jnp.int32))
+        quant = jnp.clip(dist / _DIST_SCALE, 0.0, 1.0) * levels
+        key = piece * (levels + 1) + quant.astype(jnp.int32)
+        running = running_max(key)
+        piece_max = running[jnp.clip(next_c - 1, 0, k - 1)]
+        is_max = inside & (key == piece_max) & (dist > cfg.split_threshold)
         # Ties split at the first farthest point of the piece.
-        first = jax.ops.segment_min(jnp.where(is_max, idx, k), piece, num_segments=k)
-        return corner | (is_max & (idx == first[piece])), None
+        seen = jnp.cumsum(is_max.astype(jnp.int32))
+        first = is_max & (seen - seen[jnp.clip(prev_c, 0, k - 1)] == 1)
+        return corner | first, None
 
     corner0 = groups.start | groups.end
     corner, _ = jax.lax.scan(split_round, corner0, None, length=cfg.split_iterations)
@@ -82,9 +91,7 @@ def extract_corners(scan: Scan, cfg: SimConfig) -> tuple[Corners, Groups]:
     """
     groups = find_groups(scan, cfg)
     mask = corner_mask(scan, groups, cfg)
-    (beam,) = jnp.nonzero(mask, size=cfg.max_corners, fill_value=0)
-    beam = beam.astype(jnp.int32)
-    valid = jnp.arange(cfg.max_corners) < jnp.sum(mask)
+    beam, valid = pack_indices(mask, cfg.max_corners)
     corners = Corners(
         points=scan.points[beam],
         beam=beam,

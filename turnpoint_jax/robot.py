@@ -8,8 +8,6 @@ from jax import Array
 from turnpoint_jax.geometry import point_segment_distance, safe_norm, wrap_angle
 from turnpoint_jax.types import SimConfig, World
 
-_STRAIGHT_EPS = 1e-6  # [rad/s] below this |w| the arc is integrated as a straight line
-
 
 def saturate(
     v_cmd: Array, w_cmd: Array, v_prev: Array, w_prev: Array, v_max: Array, cfg: SimConfig
@@ -23,20 +21,17 @@ def saturate(
 
 
 def integrate(pose: Array, v: Array, w: Array, dt: float) -> Array:
-    """Exact unicycle motion over dt with constant (v, w): an arc, or a line when w ~ 0."""
-    x, y, th = pose[0], pose[1], pose[2]
-    turning = jnp.abs(w) > _STRAIGHT_EPS
-    w_safe = jnp.where(turning, w, 1.0)
-    th1 = th + w * dt
-    arc_x = v / w_safe * (jnp.sin(th1) - jnp.sin(th))
-    arc_y = -v / w_safe * (jnp.cos(th1) - jnp.cos(th))
-    # Second-order expansion of the arc for tiny |w|, which is exact in the limit and smooth at 0.
-    mid = th + 0.5 * w * dt
-    line_x = v * dt * jnp.cos(mid)
-    line_y = v * dt * jnp.sin(mid)
-    dx = jnp.where(turning, arc_x, line_x)
-    dy = jnp.where(turning, arc_y, line_y)
-    return jnp.stack([x + dx, y + dy, wrap_angle(th1)])
+    """Exact unicycle motion over dt with constant (v, w).
+
+    The arc's chord has length v dt sinc(w dt / 2) along the mean heading th + w dt / 2; this form is
+    exact for every w, has no division, and keeps its float32 precision as w -> 0.
+    """
+    half = 0.5 * w * dt
+    chord = v * dt * jnp.sinc(half / jnp.pi)  # jnp.sinc(x) = sin(pi x) / (pi x)
+    mid = pose[2] + half
+    return jnp.stack(
+        [pose[0] + chord * jnp.cos(mid), pose[1] + chord * jnp.sin(mid), wrap_angle(pose[2] + w * dt)]
+    )
 
 
 def clearance(position: Array, world: World, radius: float) -> Array:

@@ -77,6 +77,7 @@ def init_state(world: World, key: Array) -> SimState:
         v=zero,
         w=zero,
         memory=izero,
+        steps=izero,
         t=zero,
         done=jnp.array(False),
         reached=jnp.array(False),
@@ -104,14 +105,16 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
     clear = clearance(pose[:2], world, cfg.radius)
     collided = clear < 0.0
     reached = ~collided & (safe_norm(pose[:2] - world.goal) <= world.goal_radius)
-    t = state.t + cfg.dt
-    out_of_time = t >= cfg.max_time - 0.5 * cfg.dt
+    steps = state.steps + 1
+    t = steps * jnp.asarray(cfg.dt, pose.dtype)  # not a running sum: no float drift over the horizon
+    out_of_time = steps >= cfg.num_steps
     entered_minimum = (p.mode == MODE_LOCAL_MINIMUM) & (state.memory == 0)
     new = SimState(
         pose=pose,
         v=v,
         w=w,
         memory=p.memory,
+        steps=steps,
         t=t,
         done=collided | reached | out_of_time,
         reached=reached,

@@ -28,6 +28,7 @@ from turnpoint_jax.geometry import (
     safe_norm,
     wrap_angle,
 )
+from turnpoint_jax.masked import last_index, next_index
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
     MODE_STRAIGHT,
@@ -38,6 +39,11 @@ from turnpoint_jax.types import (
     SimConfig,
     TurningPoint,
 )
+
+# Detour lengths are compared in whole steps of this size, ties broken by beam order: a symmetric world
+# then gives the same choice whatever float rounding the batch's vectorisation produces.
+_TIE = 1e-4  # [m]
+_NEVER = 2**30  # quantised cost of a dropped candidate
 
 LEFT = 1  # remembered local-minimum side: escape around the scan's left end point p_le
 RIGHT = -1  # escape around its right end point p_re
@@ -70,9 +76,9 @@ def free_segment_candidates(scan: Scan, groups: Groups, cfg: SimConfig) -> Candi
     # Points of the edge beams at maximum range close the free segments at the field-of-view edges.
     right_edge = _edge_point(scan, 0, cfg)
     left_edge = _edge_point(scan, k - 1, cfg)
-    last_hit_before = jax.lax.cummax(jnp.where(scan.hit, idx, -1), axis=0)
+    last_hit_before = last_index(scan.hit)
     last_hit_before = jnp.concatenate([jnp.array([-1], jnp.int32), last_hit_before[:-1]])
-    first_hit_after = jax.lax.cummin(jnp.where(scan.hit, idx, k), axis=0, reverse=True)
+    first_hit_after = next_index(scan.hit)
     first_hit_after = jnp.concatenate([first_hit_after[1:], jnp.array([k], jnp.int32)])
 
     # A group start with a gap on its right (every start but one at beam 0).
@@ -105,37 +111,52 @@ def _edge_point(scan: Scan, beam: int, cfg: SimConfig) -> Array:
     return origin + cfg.max_range * direction
 
 
+class CornerDistances(NamedTuple):
+    """Distances between the corners of one scan, shared by every B1 test of a step."""
+
+    pair: Array  # (M, M) [m] corner to corner
+    to_edge: Array  # (M, M-1) [m] corner to the segment joining corners j and j+1
+    linked: Array  # (M-1,) bool, corners j and j+1 are consecutive corners of one group
+
+
+def corner_distances(corners: Corners) -> CornerDistances:
+    p = corners.points
+    linked = corners.valid[:-1] & corners.valid[1:] & (corners.group[:-1] == corners.group[1:])
+    return CornerDistances(
+        pair=safe_norm(p[:, None, :] - p[None, :, :]),
+        to_edge=point_segment_distance(p[:, None, :], p[None, :-1], p[None, 1:]),
+        linked=linked,
+    )
+
+
 def passage_too_narrow(
-    pose: Array, target: Array, target_beam: Array, side: Array, corners: Corners, cfg: SimConfig
+    pose: Array,
+    target: Array,
+    target_beam: Array,
+    side: Array,
+    corners: Corners,
+    dists: CornerDistances,
+    cfg: SimConfig,
 ) -> Array:
     """B1 robot entrance test: smallest distance across the line p_c p_tt below the robot diameter.
 
     Corners on the two sides of the line (the candidate itself on its own side), nearer than
-    |p_c p_tt| plus a diameter (9.2), are compared point to point and point to the segment joining two
-    consecutive corners of one group on the other side.
+    |p_c p_tt| plus a diameter (9.2), are compared point to point and point to the segment joining
+    two consecutive corners of one group on the other side.
     """
     diameter = 2.0 * cfg.radius
     line = target - pose[:2]
     rel = corners.points - pose[:2]
     near = corners.valid & (safe_norm(rel) < safe_norm(line) + diameter)
-    is_target = corners.beam == target_beam
-    left = jnp.where(is_target, side > 0, cross(line, rel) >= 0.0)
+    left = jnp.where(corners.beam == target_beam, side > 0, cross(line, rel) >= 0.0)
     a_left = near & left
     a_right = near & ~left
-
-    pair = safe_norm(corners.points[:, None, :] - corners.points[None, :, :])  # (M, M)
     across = a_left[:, None] & a_right[None, :]
-    point_point = jnp.min(jnp.where(across, pair, jnp.inf))
-
-    # Segments between consecutive corners of one group, both ends on one side.
-    seg_a, seg_b = corners.points[:-1], corners.points[1:]
-    linked = corners.valid[:-1] & corners.valid[1:] & (corners.group[:-1] == corners.group[1:])
-    seg_left = linked & a_left[:-1] & a_left[1:]
-    seg_right = linked & a_right[:-1] & a_right[1:]
-    d = point_segment_distance(corners.points[:, None, :], seg_a[None], seg_b[None])  # (M, M-1)
-    to_right_seg = a_left[:, None] & seg_right[None, :]
-    to_left_seg = a_right[:, None] & seg_left[None, :]
-    point_segment = jnp.min(jnp.where(to_right_seg | to_left_seg, d, jnp.inf))
+    point_point = jnp.min(jnp.where(across, dists.pair, jnp.inf))
+    seg_left = dists.linked & a_left[:-1] & a_left[1:]
+    seg_right = dists.linked & a_right[:-1] & a_right[1:]
+    facing = (a_left[:, None] & seg_right[None, :]) | (a_right[:, None] & seg_left[None, :])
+    point_segment = jnp.min(jnp.where(facing, dists.to_edge, jnp.inf))
     return jnp.minimum(point_point, point_segment) < diameter
 
 
@@ -206,6 +227,11 @@ def path_test(
     return jax.lax.fori_loop(0, cfg.path_test_iterations, body, (target, target_beam, side))
 
 
+def _quantise(length: Array) -> Array:
+    """Lengths as int32 multiples of _TIE (exact ties for lengths equal to within rounding)."""
+    return jnp.round(jnp.minimum(length, 1e5) / _TIE).astype(jnp.int32)
+
+
 def search(
     pose: Array,
     goal: Array,
@@ -231,14 +257,15 @@ def search(
     """
     straight = corridor_free(pose, goal, scan, cfg) | ~jnp.any(scan.hit)
     cand = free_segment_candidates(scan, groups, cfg)
-    detour = safe_norm(cand.points - pose[:2]) + safe_norm(goal - cand.points)
+    detour = _quantise(safe_norm(cand.points - pose[:2]) + safe_norm(goal - cand.points))
     alive0 = cand.valid & (cand.width > 2.0 * cfg.radius)
+    dists = corner_distances(corners)
 
     def try_segment(_, carry):
         alive, found, pick = carry
-        i = jnp.argmin(jnp.where(alive, detour, jnp.inf))
+        i = jnp.argmin(jnp.where(alive, detour, _NEVER))
         live = jnp.any(alive) & ~found
-        narrow = passage_too_narrow(pose, cand.points[i], cand.beam[i], cand.side[i], corners, cfg)
+        narrow = passage_too_narrow(pose, cand.points[i], cand.beam[i], cand.side[i], corners, dists, cfg)
         accept = live & ~narrow
         alive = jnp.where(live & narrow, alive & (cand.gap != cand.gap[i]), alive)
         return alive, found | accept, jnp.where(accept, i, pick)
@@ -253,8 +280,8 @@ def search(
     idx = jnp.arange(k)
     left_end = scan.points[jnp.max(jnp.where(scan.hit, idx, -1)).clip(0)]
     right_end = scan.points[jnp.min(jnp.where(scan.hit, idx, k)).clip(max=k - 1)]
-    left_cost = safe_norm(left_end - pose[:2]) + safe_norm(goal - left_end)
-    right_cost = safe_norm(right_end - pose[:2]) + safe_norm(goal - right_end)
+    left_cost = _quantise(safe_norm(left_end - pose[:2]) + safe_norm(goal - left_end))
+    right_cost = _quantise(safe_norm(right_end - pose[:2]) + safe_norm(goal - right_end))
     fresh = jnp.where(left_cost <= right_cost, LEFT, RIGHT)
     escape = jnp.where(memory != 0, memory, fresh).astype(jnp.int32)
     minimum_point = jnp.where(escape == LEFT, left_end, right_end)

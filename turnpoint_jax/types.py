@@ -118,7 +118,7 @@ class SimConfig:
     # Scan segmentation and corner extraction (METHOD.md A1, 8.4, 9.2).
     break_distance: float = 0.5  # [m] consecutive returns farther apart start a new group
     split_threshold: float = 0.05  # [m] iterative end-point fit splits while a point is this far off
-    split_iterations: int = 6  # rounds of splitting (each round splits every piece at once)
+    split_iterations: int = 4  # rounds of splitting: up to 15 splits per group
     max_corners: int = 48  # capacity of the corner list of one scan
     # Turning-point search (METHOD.md A2-B2).
     max_segment_tries: int = 6  # free segments tried by A2-B1 before declaring a local minimum
@@ -166,7 +166,8 @@ class SimState(NamedTuple):
     v: Array  # () [m/s] linear speed applied in the last step
     w: Array  # () [rad/s] angular speed applied in the last step
     memory: Array  # () int32 remembered local-minimum side (the weight method)
-    t: Array  # () [s] time elapsed while running
+    steps: Array  # () int32 control steps taken while running
+    t: Array  # () [s] time elapsed while running (steps * dt)
     done: Array  # () bool
     reached: Array  # () bool
     collided: Array  # () bool

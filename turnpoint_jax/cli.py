@@ -1,0 +1,343 @@
+"""The ``turnpoint`` command: run one world, evaluate many, show gains, run the demo.
+
+    turnpoint run WORLD [--gains NAME|FILE] [--plot OUT.png] [--json OUT.json] [--max-time S] [--force]
+    turnpoint eval WORLD|DIR|builtin:SUITE ... [--gains NAME|FILE] [--json OUT.json] [--max-time S] [--force]
+    turnpoint gains [list | show [NAME|FILE] [--json]]
+    turnpoint demo [--gains ...] [--json OUT.json] [--max-time S] [--force]   (also: turnpoint, no arguments)
+
+A world argument is a world JSON file, a folder of them, ``builtin:SUITE`` (every world of a shipped suite)
+or ``builtin:SUITE/NAME`` (one shipped world). Every input is validated, and every output checked for
+overwriting, before anything is simulated; a problem prints one line ``turnpoint: error: ...`` on stderr and
+exits with status 2, writing nothing.
+
+``eval`` packs all its worlds into one batch and makes one ``simulate`` call (compiled once per
+configuration); ``run`` records every step of one world. Both use ``SimConfig``'s defaults (90 s horizon)
+unless ``--max-time`` is given, so their results for a world agree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TextIO
+
+from turnpoint_jax.gains_io import (
+    DEFAULT_GAINS,
+    PRESET_DESCRIPTIONS,
+    PRESETS,
+    UNITS,
+    GainsError,
+    format_gains_json,
+    gains_to_dict,
+    load_gains,
+)
+from turnpoint_jax.results import (
+    MODE_NAMES,
+    check_output_path,
+    eval_report,
+    eval_table,
+    outcome,
+    run_report,
+    write_json_atomic,
+)
+from turnpoint_jax.types import Gains, SimConfig
+from turnpoint_jax.world import (
+    BUILTIN_PREFIX,
+    WorldError,
+    WorldSpec,
+    builtin_suite_dir,
+    expand_world_args,
+    pack_worlds,
+)
+
+PROG = "turnpoint"
+DEMO_WORLDS = ("builtin:paper", "builtin:utrap", "builtin:gaps")
+
+
+class CliError(Exception):
+    """A problem with the command line or its files, reported as one line."""
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump), raised instead of exiting."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _max_time(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    dt = SimConfig().dt
+    if not math.isfinite(value) or value < dt:
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= {dt:g}, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog=PROG,
+        description="Turning-point robot navigation (Hong & Park 2011) in JAX. "
+        "With no command, runs the demo (eval of the shipped paper, utrap and gaps suites).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def common(p: argparse.ArgumentParser, *, plot: bool) -> None:
+        p.add_argument(
+            "--gains",
+            default=DEFAULT_GAINS,
+            metavar="NAME|FILE",
+            help=f"preset ({', '.join(PRESETS)}) or gains JSON file (default: {DEFAULT_GAINS})",
+        )
+        p.add_argument("--json", metavar="OUT.json", help="write the results as JSON")
+        if plot:
+            p.add_argument("--plot", metavar="OUT.png", help="draw the rollout (format from the suffix)")
+        p.add_argument(
+            "--max-time",
+            type=_max_time,
+            default=None,
+            metavar="S",
+            help=f"horizon of each rollout in seconds (default: {SimConfig().max_time:g})",
+        )
+        p.add_argument("--force", action="store_true", help="overwrite existing output files")
+
+    p_run = sub.add_parser("run", help="simulate one world, recording every step")
+    p_run.add_argument("world", metavar="WORLD", help="world JSON file or builtin:SUITE/NAME")
+    common(p_run, plot=True)
+    p_run.set_defaults(func=cmd_run)
+
+    p_eval = sub.add_parser("eval", help="simulate many worlds in one batch and tabulate the outcomes")
+    p_eval.add_argument(
+        "worlds",
+        nargs="+",
+        metavar="WORLD",
+        help="world JSON file, folder, builtin:SUITE or builtin:SUITE/NAME",
+    )
+    common(p_eval, plot=False)
+    p_eval.set_defaults(func=cmd_eval)
+
+    p_gains = sub.add_parser("gains", help="list the gains presets or show one set of gains")
+    gsub = p_gains.add_subparsers(dest="gains_command", metavar="ACTION")
+    gsub.add_parser("list", help="list the presets (the default action)")
+    p_show = gsub.add_parser("show", help="print the values of a preset or a gains file")
+    p_show.add_argument("name", nargs="?", default=DEFAULT_GAINS, metavar="NAME|FILE")
+    p_show.add_argument("--json", action="store_true", help="print as a gains JSON file")
+    p_gains.set_defaults(func=cmd_gains)
+
+    p_demo = sub.add_parser("demo", help=f"eval {' '.join(DEMO_WORLDS)} (what plain 'turnpoint' does)")
+    common(p_demo, plot=False)
+    p_demo.set_defaults(func=cmd_demo)
+    return parser
+
+
+# ---------------------------------------------------------------------------------------------
+# Inputs and outputs, all checked before simulating.
+
+
+def _resolve_world_arg(arg: str) -> str:
+    """``builtin:SUITE/NAME`` -> the path of that shipped world; anything else unchanged."""
+    if not arg.startswith(BUILTIN_PREFIX) or "/" not in arg:
+        return arg
+    suite, _, name = arg[len(BUILTIN_PREFIX) :].partition("/")
+    folder = builtin_suite_dir(suite)
+    path = folder / (name if name.endswith(".json") else f"{name}.json")
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in folder.glob("*.json")))
+        raise WorldError(arg, "(world)", f"no world {name!r} in suite {suite!r} (available: {known})")
+    return str(path)
+
+
+def _load_worlds(args: Sequence[str]) -> list[WorldSpec]:
+    return expand_world_args([_resolve_world_arg(a) for a in args])
+
+
+def _check_outputs(force: bool, json_path: str | None, plot_path: str | None = None) -> None:
+    paths = [p for p in (json_path, plot_path) if p is not None]
+    if len(paths) == 2 and Path(paths[0]).resolve() == Path(paths[1]).resolve():
+        raise CliError(f"{paths[0]}: --json and --plot name the same file")
+    for p in paths:
+        check_output_path(p, force=force)
+    if plot_path is not None:
+        from turnpoint_jax.plotting import check_plot_path
+
+        try:
+            check_plot_path(plot_path)
+        except ValueError as e:
+            raise CliError(str(e)) from None
+
+
+def _config(max_time: float | None, *, record: bool) -> SimConfig:
+    return SimConfig(record=record) if max_time is None else SimConfig(record=record, max_time=max_time)
+
+
+def _progress(message: str) -> None:
+    if sys.stderr.isatty():
+        print(f"{PROG}: {message}", file=sys.stderr, flush=True)
+
+
+def _simulate(specs: Sequence[WorldSpec], gains: Gains, cfg: SimConfig):
+    from turnpoint_jax.rollout import simulate
+
+    _progress(f"simulating {len(specs)} world(s), up to {cfg.max_time:g} s each (the first call compiles)")
+    results, records = simulate(pack_worlds(specs), gains, cfg)
+    results.reached.block_until_ready()
+    return results, records
+
+
+# ---------------------------------------------------------------------------------------------
+# Commands.
+
+
+def _fmt(value: float | None, unit: str, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f} {unit}"
+
+
+def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
+    (spec, *rest) = _load_worlds([args.world])
+    if rest:
+        raise CliError(f"{args.world}: holds {len(rest) + 1} worlds; 'run' takes one (use 'eval' for many)")
+    gains = load_gains(args.gains)
+    _check_outputs(args.force, args.json, args.plot)
+    cfg = _config(args.max_time, record=True)
+
+    results, records = _simulate([spec], gains, cfg)
+    report = run_report(spec, results, records, gains, cfg, gains_name=args.gains)
+    s = report["summary"]
+    steps = report["mode_steps"]
+    vmax = float(gains.Vmax)
+    speed = float(results.mean_speed[0])  # [m/s] unrounded, as the plot's title shows it
+    ran = len(report["trajectory"]) * cfg.dt  # [s] time driven before the rollout ended
+    lines = [
+        ("world", f"{spec.name} ({spec.source})"),
+        ("gains", args.gains),
+        ("outcome", outcome(s)),
+        ("reached", "yes" if s["reached"] else "no"),
+        ("collided", "yes" if s["collided"] else "no"),
+        (
+            "time to goal",
+            _fmt(s["time_to_goal_s"], "s")
+            if s["reached"]
+            else f"- (not reached; stopped at {ran:.2f} s of {cfg.max_time:g} s)",
+        ),
+        ("path length", _fmt(s["path_length_m"], "m")),
+        (
+            "mean speed",
+            _fmt(speed, "m/s", 3) + (f" ({speed / vmax:.2f} Vmax)" if vmax > 0 else ""),
+        ),
+        ("min clearance", _fmt(s["min_clearance_m"], "m", 3)),
+        (
+            "modes [steps]",
+            ", ".join(
+                f"{MODE_NAMES[m]} {steps[k]}" for m, k in enumerate(("straight", "turning", "local_minimum"))
+            )
+            + f" (local minimum entered {s['local_minima']} times)",
+        ),
+        ("turning points", f"{len(report['turning_points'])} distinct"),
+    ]
+    width = max(len(k) for k, _ in lines)
+    for key, value in lines:
+        print(f"{key.ljust(width)}  {value}", file=out)
+    if args.json is not None:
+        write_json_atomic(report, args.json, force=args.force)
+        print(f"wrote {args.json}", file=out)
+    if args.plot is not None:
+        from turnpoint_jax.plotting import plot_rollout
+
+        plot_rollout(spec, records, results, cfg, gains, args.plot)
+        print(f"wrote {args.plot}", file=out)
+    return 0
+
+
+def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) -> int:
+    specs = _load_worlds(world_args)
+    gains = load_gains(args.gains)
+    _check_outputs(args.force, args.json)
+    cfg = _config(args.max_time, record=False)
+
+    results, _ = _simulate(specs, gains, cfg)
+    report = eval_report(specs, results, gains, cfg, gains_name=args.gains)
+    print(f"gains {args.gains}, horizon {cfg.max_time:g} s, {len(specs)} worlds", file=out)
+    print(eval_table(report), file=out)
+    if args.json is not None:
+        write_json_atomic(report, args.json, force=args.force)
+        print(f"wrote {args.json}", file=out)
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace, out: TextIO) -> int:
+    return _evaluate(args.worlds, args, out)
+
+
+def cmd_demo(args: argparse.Namespace, out: TextIO) -> int:
+    return _evaluate(DEMO_WORLDS, args, out)
+
+
+def cmd_gains(args: argparse.Namespace, out: TextIO) -> int:
+    if getattr(args, "gains_command", None) in (None, "list"):
+        width = max(len(n) for n in PRESETS)
+        for name in PRESETS:
+            mark = " (default)" if name == DEFAULT_GAINS else ""
+            print(f"{name.ljust(width)}  {PRESET_DESCRIPTIONS.get(name, '')}{mark}", file=out)
+        print(f"'{PROG} gains show NAME' prints the values; --gains also takes a JSON file.", file=out)
+        return 0
+    gains = load_gains(args.name)
+    if args.json:
+        out.write(format_gains_json(gains))
+        return 0
+    d = gains_to_dict(gains)
+    width = max(len(k) for k in d)
+    print(f"gains {args.name}", file=out)
+    for key, value in d.items():
+        print(f"  {key.ljust(width)} = {value:<10g} [{UNITS[key]}]", file=out)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Entry point.
+
+
+def _error(message: str) -> int:
+    print(f"{PROG}: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return 2
+
+
+def _os_message(e: OSError) -> str:
+    if e.filename is not None and e.strerror:
+        return f"{e.filename}: {e.strerror}"
+    return str(e)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        argv = ["demo", *argv]  # options without a command are the demo's
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as e:
+        return _error(str(e))
+    except SystemExit as e:  # --help
+        return e.code if isinstance(e.code, int) else 0
+    try:
+        return args.func(args, sys.stdout)
+    except (WorldError, GainsError, CliError) as e:
+        return _error(str(e))
+    except OSError as e:  # an output that exists (use --force), a missing folder, a failed write
+        return _error(_os_message(e))
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,227 @@
+"""Gains on the command line: named presets and JSON gains files (load, validate, save).
+
+A gains file is one JSON object with exactly the fields of ``Gains`` (METHOD.md sections 5-7)::
+
+    {"k1": 1.0, "k2": 3000.0, "k3": 10.0, "k4": 40.0, "Vmax": 0.33, "Ki": 0.538, "Ka": 7.97,
+     "Kg": 0.7, "Kd": 7.97, "Ktp": 1.0, "Kdc": 9.21, "RD": 0.4}
+
+Every value is a finite number (``true``/``false`` are not numbers); the controller gains k1..k4, Vmax and
+RD must be > 0 and the velocity-field coefficients Ki, Ka, Kg, Kd, Ktp, Kdc >= 0. Every problem raises
+``GainsError`` with a one-line message ``"<file>: <field>: <problem>"``, like ``WorldError``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import numbers
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from turnpoint_jax.types import Gains
+
+#: Preset names and the gains they stand for (METHOD.md 9.1 explains the three readings of Table 1).
+PRESETS: dict[str, Callable[[], Gains]] = {
+    "paper": Gains.paper,
+    "paper-dm": Gains.paper_dm,
+    "paper-cm": Gains.paper_cm,
+}
+
+PRESET_DESCRIPTIONS: dict[str, str] = {
+    "paper": "Table 1 as printed, read in SI units (fails: METHOD.md 9.1)",
+    "paper-dm": "Table 1 with the controller's lengths read in decimetres",
+    "paper-cm": "Table 1 with the controller's lengths read in centimetres",
+}
+
+#: Gains used when ``--gains`` is not given: the Table 1 reading that works (until a tuned set ships).
+DEFAULT_GAINS = "paper-cm"
+
+#: Unit of each field, for display.
+UNITS: dict[str, str] = {
+    "k1": "1/s",
+    "k2": "1/m^2",
+    "k3": "1/m",
+    "k4": "1/m",
+    "Vmax": "m/s",
+    "Ki": "-",
+    "Ka": "1/m",
+    "Kg": "-",
+    "Kd": "1/m",
+    "Ktp": "-",
+    "Kdc": "1/m",
+    "RD": "m",
+}
+
+_POSITIVE = ("k1", "k2", "k3", "k4", "Vmax", "RD")  # must be > 0
+_NON_NEGATIVE = ("Ki", "Ka", "Kg", "Kd", "Ktp", "Kdc")  # velocity-field coefficients, >= 0
+
+
+class GainsError(ValueError):
+    """Invalid gains; the message is one line ``"<file>: <field>: <problem>"``."""
+
+    def __init__(self, source: str, field_name: str, problem: str):
+        self.source = source
+        self.field = field_name
+        self.problem = problem
+        message = f"{source}: {field_name}: {problem}"
+        super().__init__(message.replace("\r", " ").replace("\n", " "))
+
+    def __reduce__(self):
+        return (type(self), (self.source, self.field, self.problem))
+
+
+def _type_name(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list | tuple):
+        return "an array"
+    if isinstance(value, dict):
+        return "an object"
+    return type(value).__name__
+
+
+def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
+    """Validate a gains object and build ``Gains`` (float32 scalars).
+
+    Raises:
+        GainsError: not an object, unknown or missing keys, or a bad value.
+    """
+    if not isinstance(d, dict):
+        raise GainsError(source, "(top level)", f"expected an object, got {_type_name(d)}")
+    fields = Gains._fields
+    for key in d:
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), fields, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else f"known keys: {', '.join(fields)}"
+            raise GainsError(source, str(key), f"unknown key ({hint})")
+    missing = [k for k in fields if k not in d]
+    if missing:
+        raise GainsError(source, missing[0], f"missing key (a gains file needs all of {', '.join(fields)})")
+    values: dict[str, float] = {}
+    for key in fields:
+        raw = d[key]
+        if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
+            raise GainsError(source, key, f"expected a number, got {_type_name(raw)}")
+        x = float(raw)
+        if not math.isfinite(x):
+            raise GainsError(source, key, f"must be finite, got {x}")
+        if key in _POSITIVE and x <= 0.0:
+            raise GainsError(source, key, f"must be > 0, got {x}")
+        if key in _NON_NEGATIVE and x < 0.0:
+            raise GainsError(source, key, f"must be >= 0, got {x}")
+        values[key] = x
+    return Gains.from_dict(values)
+
+
+def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict:
+    d: dict = {}
+    for key, value in pairs:
+        if key in d:
+            raise _DuplicateKeyError(key)
+        d[key] = value
+    return d
+
+
+class _DuplicateKeyError(Exception):
+    def __init__(self, key: str):
+        super().__init__(key)
+        self.key = key
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(name)
+
+
+def load_gains_file(path: str | os.PathLike) -> Gains:
+    """Read and validate a gains JSON file.
+
+    Raises:
+        GainsError: unreadable file, malformed JSON or invalid gains.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise GainsError(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
+    try:
+        data = json.loads(text, object_pairs_hook=_reject_duplicates, parse_constant=_reject_constant)
+    except json.JSONDecodeError as e:
+        raise GainsError(
+            source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
+        ) from None
+    except _DuplicateKeyError as e:
+        raise GainsError(source, "(json)", f"duplicate key {e.key!r}") from None
+    except ValueError as e:  # NaN / Infinity literals
+        raise GainsError(source, "(json)", f"{e} is not a JSON number") from None
+    except RecursionError:
+        raise GainsError(source, "(json)", "nested too deeply") from None
+    return gains_from_dict(data, source=source)
+
+
+def load_gains(spec: str | os.PathLike) -> Gains:
+    """Gains named on a command line: a preset name (``PRESETS``) or a path to a gains JSON file.
+
+    Raises:
+        GainsError: neither a preset nor a readable file, or an invalid file.
+    """
+    name = str(spec)
+    if name in PRESETS:
+        return PRESETS[name]()
+    path = Path(name)
+    if not path.is_file():
+        problem = "not a file" if path.exists() else "no such preset or file"
+        raise GainsError(name, "(gains)", f"{problem} (presets: {', '.join(PRESETS)})")
+    return load_gains_file(path)
+
+
+def _shortest_float(value: Any) -> float:
+    """A float32 scalar as the shortest decimal that reads back to the same float32 (0.33, not 0.33000001)."""
+    a = np.asarray(value)
+    if a.shape != ():
+        raise ValueError(f"gains must be scalars to be saved, got shape {a.shape}")
+    return float(str(np.float32(a))) if a.dtype == np.float32 else float(a)
+
+
+def gains_to_dict(gains: Gains) -> dict[str, float]:
+    """Plain ``{field: float}`` in field order, float32 values written at their shortest."""
+    return {k: _shortest_float(v) for k, v in zip(Gains._fields, gains, strict=True)}
+
+
+def format_gains_json(gains: Gains) -> str:
+    """Gains as JSON text, one field per line (``load_gains`` reads it back)."""
+    return json.dumps(gains_to_dict(gains), indent=2, allow_nan=False) + "\n"
+
+
+def save_gains(gains: Gains, path: str | os.PathLike, *, force: bool = False) -> None:
+    """Write ``gains`` as a gains JSON file, atomically (temp file in the same folder, then rename).
+
+    Raises:
+        FileExistsError: ``path`` exists and ``force`` is False.
+        GainsError: the gains would not load back (a non-positive gain, a NaN, ...).
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path}: exists (pass force=True to overwrite)")
+    values = gains_to_dict(gains)
+    gains_from_dict(values, source=str(path))
+    text = json.dumps(values, indent=2, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,378 @@
+"""Rollout results as plain Python: the eval and run JSON reports, trajectories and a text table.
+
+Host-side numpy only. The eval report (``eval_report``) is::
+
+    {"gains": {"k1": ..., ...},
+     "config": {"max_time_s": 90.0, "dt_s": 0.05, "gains": "paper-cm"},
+     "summary": {"n", "success_rate", "collision_rate", "timeout_rate",
+                 "mean_time_to_goal_s", "mean_speed_mps"},
+     "worlds": [{"name", "reached", "collided", "timed_out", "time_to_goal_s", "path_length_m",
+                 "mean_speed_mps", "min_clearance_m", "local_minima"}, ...]}
+
+``time_to_goal_s`` is null unless the world was reached; ``mean_time_to_goal_s`` averages the reached
+worlds (null if none) and ``mean_speed_mps`` averages every world. Rates are fractions in [0, 1].
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from turnpoint_jax.gains_io import gains_to_dict
+from turnpoint_jax.types import (
+    MODE_LOCAL_MINIMUM,
+    MODE_STRAIGHT,
+    MODE_TURNING,
+    Gains,
+    Result,
+    SimConfig,
+    StepRecord,
+)
+from turnpoint_jax.world import WorldSpec
+
+MODE_NAMES = {MODE_STRAIGHT: "straight", MODE_TURNING: "turning", MODE_LOCAL_MINIMUM: "local minimum"}
+TRAJECTORY_COLUMNS = ("t_s", "x_m", "y_m", "theta_rad", "v_mps", "w_radps", "mode")
+TURNING_POINT_COLUMNS = ("t_s", "x_m", "y_m", "mode")
+TURNING_POINT_TOLERANCE = 0.05  # [m] turning points closer than this to a kept one are the same point
+
+
+def _num(x: Any, digits: int = 4) -> float | None:
+    """A JSON-safe float (None for NaN / inf), rounded to ``digits`` decimals."""
+    x = float(x)
+    return round(x, digits) if math.isfinite(x) else None
+
+
+def _is_batched(result: Result) -> bool:
+    return np.ndim(result.reached) >= 1
+
+
+def unbatch(tree, index: int = 0):
+    """Element ``index`` of a batched pytree (``Result`` or ``StepRecord``) as numpy arrays."""
+    return type(tree)(*(np.asarray(a)[index] for a in tree))
+
+
+def _as_numpy(tree):
+    return type(tree)(*(np.asarray(a) for a in tree))
+
+
+def single_result(result: Result) -> Result:
+    """One world's ``Result`` as numpy, taking world 0 of a batch of one."""
+    return unbatch(result) if _is_batched(result) else _as_numpy(result)
+
+
+def single_records(records: StepRecord) -> StepRecord:
+    """One world's ``StepRecord`` (T, ...) as numpy, taking world 0 of a batched (B, T, ...) record."""
+    return unbatch(records) if np.ndim(records.pose) == 3 else _as_numpy(records)
+
+
+class Trajectory(NamedTuple):
+    """The steps of one recorded rollout before it ended (numpy)."""
+
+    t: np.ndarray  # (N,) [s] time at the start of each step
+    pose: np.ndarray  # (N, 3) [m, m, rad] pose at the start of each step
+    v: np.ndarray  # (N,) [m/s] linear speed applied during the step
+    w: np.ndarray  # (N,) [rad/s] angular speed applied during the step
+    v_nv: np.ndarray  # (N,) [m/s] next heading velocity asked by the velocity field
+    mode: np.ndarray  # (N,) int mode of the turning-point search
+    turning_point: np.ndarray  # (N, 2) [m] turning point (the goal in straight mode)
+
+
+def trajectory(records: StepRecord, cfg: SimConfig) -> Trajectory:
+    """Steps of a recorded rollout that ran (``done`` still False at their start)."""
+    rec = single_records(records)
+    keep = ~np.asarray(rec.done, bool)
+    n = int(np.sum(keep))
+    return Trajectory(
+        t=np.arange(n) * cfg.dt,
+        pose=np.asarray(rec.pose, np.float64)[keep],
+        v=np.asarray(rec.v, np.float64)[keep],
+        w=np.asarray(rec.w, np.float64)[keep],
+        v_nv=np.asarray(rec.v_nv, np.float64)[keep],
+        mode=np.asarray(rec.mode, np.int64)[keep],
+        turning_point=np.asarray(rec.turning_point, np.float64)[keep],
+    )
+
+
+def distinct_turning_points(traj: Trajectory, tol: float = TURNING_POINT_TOLERANCE) -> list[tuple]:
+    """Turning points used (turning and local-minimum steps), each once, in order of first use.
+
+    Returns:
+        ``(t, x, y, mode)`` per point: the first step using it, its position and that step's mode.
+    """
+    kept: list[tuple] = []
+    for i in np.flatnonzero(traj.mode != MODE_STRAIGHT):
+        p = traj.turning_point[i]
+        if all(math.hypot(p[0] - q[1], p[1] - q[2]) > tol for q in kept):
+            kept.append((float(traj.t[i]), float(p[0]), float(p[1]), int(traj.mode[i])))
+    return kept
+
+
+def world_row(spec: WorldSpec, result: Result) -> dict[str, Any]:
+    """One world's entry of the eval report, from its (unbatched) ``Result``."""
+    reached = bool(result.reached)
+    return {
+        "name": spec.name,
+        "reached": reached,
+        "collided": bool(result.collided),
+        "timed_out": bool(result.timed_out),
+        "time_to_goal_s": _num(result.time_to_goal, 3) if reached else None,
+        "path_length_m": _num(result.path_length),
+        "mean_speed_mps": _num(result.mean_speed),
+        "min_clearance_m": _num(result.min_clearance),
+        "local_minima": int(result.local_minima),
+    }
+
+
+def summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Totals over world rows: rates over all worlds, time to goal over the reached ones."""
+    n = len(rows)
+    times = [r["time_to_goal_s"] for r in rows if r["reached"] and r["time_to_goal_s"] is not None]
+    speeds = [r["mean_speed_mps"] for r in rows if r["mean_speed_mps"] is not None]
+
+    def rate(key: str) -> float | None:
+        return round(sum(bool(r[key]) for r in rows) / n, 4) if n else None
+
+    return {
+        "n": n,
+        "success_rate": rate("reached"),
+        "collision_rate": rate("collided"),
+        "timeout_rate": rate("timed_out"),
+        "mean_time_to_goal_s": round(sum(times) / len(times), 3) if times else None,
+        "mean_speed_mps": round(sum(speeds) / len(speeds), 4) if speeds else None,
+    }
+
+
+def config_dict(cfg: SimConfig, gains_name: str | None = None) -> dict[str, Any]:
+    d: dict[str, Any] = {"max_time_s": cfg.max_time, "dt_s": cfg.dt}
+    if gains_name is not None:
+        d["gains"] = gains_name
+    return d
+
+
+def eval_report(
+    specs: Sequence[WorldSpec],
+    results: Result,
+    gains: Gains,
+    cfg: SimConfig | None = None,
+    *,
+    gains_name: str | None = None,
+) -> dict[str, Any]:
+    """The eval JSON report of a batched ``Result`` (leading axis ``len(specs)``)."""
+    cfg = SimConfig() if cfg is None else cfg
+    results = _as_numpy(results)
+    if np.shape(results.reached) != (len(specs),):
+        raise ValueError(f"{len(specs)} worlds but results of shape {np.shape(results.reached)}")
+    rows = [world_row(spec, unbatch(results, i)) for i, spec in enumerate(specs)]
+    return {
+        "gains": gains_to_dict(gains),
+        "config": config_dict(cfg, gains_name),
+        "summary": summary(rows),
+        "worlds": rows,
+    }
+
+
+def run_report(
+    spec: WorldSpec,
+    result: Result,
+    records: StepRecord,
+    gains: Gains,
+    cfg: SimConfig,
+    *,
+    gains_name: str | None = None,
+) -> dict[str, Any]:
+    """The run JSON report: the world's summary row, mode counts, trajectory and turning points."""
+    r = single_result(result)
+    traj = trajectory(records, cfg)
+    counts = np.bincount(traj.mode, minlength=3) if len(traj.mode) else np.zeros(3, int)
+    rows = np.column_stack([traj.t, traj.pose, traj.v, traj.w, traj.mode]) if len(traj.t) else []
+    return {
+        "world": {"name": spec.name, "source": spec.source},
+        "gains": gains_to_dict(gains),
+        "config": config_dict(cfg, gains_name),
+        "summary": world_row(spec, r),
+        "mode_steps": {
+            "straight": int(counts[MODE_STRAIGHT]),
+            "turning": int(counts[MODE_TURNING]),
+            "local_minimum": int(counts[MODE_LOCAL_MINIMUM]),
+        },
+        "final_pose": [_num(x, 6) for x in r.final_pose],
+        "trajectory_columns": list(TRAJECTORY_COLUMNS),
+        "trajectory": [[_num(x, 6) for x in row[:-1]] + [int(row[-1])] for row in rows],
+        "turning_point_columns": list(TURNING_POINT_COLUMNS),
+        "turning_points": [
+            [_num(t, 3), _num(x, 6), _num(y, 6), m] for t, x, y, m in distinct_turning_points(traj)
+        ],
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# Files and text.
+
+
+def check_output_path(path: str | os.PathLike, *, force: bool) -> Path:
+    """Raise now what writing ``path`` later would: an existing file without ``force``, a missing folder.
+
+    Raises:
+        FileExistsError: ``path`` exists and ``force`` is False.
+        FileNotFoundError: its folder does not exist.
+        IsADirectoryError: ``path`` is a folder.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a folder, not a file")
+    if path.exists() and not force:
+        raise FileExistsError(f"{path}: exists, use --force to overwrite")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise FileNotFoundError(f"{path}: folder {str(parent)!r} does not exist")
+    return path
+
+
+def write_text_atomic(text: str, path: str | os.PathLike, *, force: bool = False) -> None:
+    """Write ``text`` to ``path`` through a temp file in the same folder and a rename.
+
+    Raises:
+        FileExistsError: ``path`` exists and ``force`` is False.
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path}: exists, use --force to overwrite")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json_atomic(obj: Any, path: str | os.PathLike, *, force: bool = False) -> None:
+    """Write ``obj`` as strict JSON (no NaN or Infinity) atomically; see ``write_text_atomic``."""
+    text = json.dumps(obj, indent=2, allow_nan=False) + "\n"
+    write_text_atomic(text, path, force=force)
+
+
+def _cell(value: Any, digits: int = 2) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def format_table(
+    rows: Sequence[Mapping[str, Any] | Sequence[Any]],
+    headers: Sequence[str] | None = None,
+    *,
+    digits: Sequence[int] | None = None,
+) -> str:
+    """Plain-text table, columns padded, numbers right-aligned.
+
+    Args:
+        rows: dicts (columns: their keys, in the first row's order) or sequences of cells.
+        headers: column titles; default the dict keys (for sequence rows: no header line).
+        digits: decimals shown for floats in each column (default 2).
+
+    Booleans are shown as yes/no and None as ``-``.
+    """
+    if not rows:
+        return ""
+    if isinstance(rows[0], Mapping):
+        keys = list(rows[0].keys())
+        headers = list(headers) if headers is not None else keys
+        raw = [[r.get(k) for k in keys] for r in rows]  # type: ignore[union-attr]
+    else:
+        raw = [list(r) for r in rows]
+    places = list(digits) if digits is not None else []
+    cells = [[_cell(c, places[j] if j < len(places) else 2) for j, c in enumerate(r)] for r in raw]
+    table = ([[str(h) for h in headers]] if headers is not None else []) + cells
+    ncol = max(len(r) for r in table)
+    numeric = [
+        all(
+            isinstance(r[j], int | float) and not isinstance(r[j], bool) or r[j] is None
+            for r in raw
+            if j < len(r)
+        )
+        and any(j < len(r) for r in raw)
+        for j in range(ncol)
+    ]
+    widths = [max(len(r[j]) for r in table if j < len(r)) for j in range(ncol)]
+
+    def line(r: Sequence[str]) -> str:
+        parts = [c.rjust(widths[j]) if numeric[j] else c.ljust(widths[j]) for j, c in enumerate(r)]
+        return "  ".join(parts).rstrip()
+
+    out = [line(r) for r in table]
+    if headers is not None:
+        out.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(out)
+
+
+def outcome(row: Mapping[str, Any]) -> str:
+    if row["reached"]:
+        return "reached"
+    if row["collided"]:
+        return "collided"
+    return "timed out"
+
+
+EVAL_HEADERS = ("world", "outcome", "time [s]", "path [m]", "speed [m/s]", "clearance [m]", "minima")
+
+
+TOTALS_NOTE = (
+    "all: time = mean over reached worlds; path, speed = means; clearance = smallest; minima = total"
+)
+EVAL_DIGITS = (0, 0, 2, 2, 3, 3, 0)
+
+
+def eval_table(report: Mapping[str, Any]) -> str:
+    """The eval report as a table: one row per world, then a totals row."""
+    rows: list[list[Any]] = [
+        [
+            w["name"],
+            outcome(w),
+            w["time_to_goal_s"],
+            w["path_length_m"],
+            w["mean_speed_mps"],
+            w["min_clearance_m"],
+            w["local_minima"],
+        ]
+        for w in report["worlds"]
+    ]
+    s = report["summary"]
+    n = s["n"]
+    worlds = report["worlds"]
+    reached = sum(w["reached"] for w in worlds)
+    collided = sum(w["collided"] for w in worlds)
+    timed_out = sum(w["timed_out"] for w in worlds)
+    clearances = [w["min_clearance_m"] for w in worlds if w["min_clearance_m"] is not None]
+    lengths = [w["path_length_m"] for w in worlds if w["path_length_m"] is not None]
+    rows.append(
+        [
+            f"all ({n} worlds)",
+            f"{reached} reached, {collided} collided, {timed_out} timed out",
+            s["mean_time_to_goal_s"],
+            round(sum(lengths) / len(lengths), 4) if lengths else None,
+            s["mean_speed_mps"],
+            min(clearances) if clearances else None,
+            sum(w["local_minima"] for w in worlds),
+        ]
+    )
+    table = format_table(rows, EVAL_HEADERS, digits=EVAL_DIGITS)
+    lines = table.split("\n")
+    # A rule above the totals row.
+    lines.insert(len(lines) - 1, lines[1])
+    lines.append(TOTALS_NOTE)
+    return "\n".join(lines)
