@@ -371,7 +371,7 @@ def test_help_exits_zero():
 # demo and gains commands
 
 
-@pytest.mark.parametrize("argv", [[], ["demo"], ["--gains", "paper-dm"]], ids=["bare", "demo", "options"])
+@pytest.mark.parametrize("argv", [[], ["demo"], ["--gains", "paper"]], ids=["bare", "demo", "options"])
 def test_no_command_runs_the_demo_eval(argv, monkeypatch):
     seen = {}
 
@@ -383,7 +383,7 @@ def test_no_command_runs_the_demo_eval(argv, monkeypatch):
     code, _, err = call(argv)
     assert code == 0, err
     assert seen["worlds"] == ("builtin:paper", "builtin:utrap", "builtin:gaps")
-    assert seen["gains"] == ("paper-dm" if argv[:1] == ["--gains"] else DEFAULT_GAINS)
+    assert seen["gains"] == ("paper" if argv[:1] == ["--gains"] else DEFAULT_GAINS)
 
 
 def test_demo_worlds_exist():
@@ -428,7 +428,8 @@ def test_presets_load_by_name(name):
 
 
 def test_default_gains_is_a_preset():
-    assert DEFAULT_GAINS == "paper-cm"
+    # The decimetre reading of Table 1 reaches every shipped paper world (README results table).
+    assert DEFAULT_GAINS == "paper-dm"
     assert DEFAULT_GAINS in PRESETS
 
 

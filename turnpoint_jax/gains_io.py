@@ -40,7 +40,7 @@ PRESET_DESCRIPTIONS: dict[str, str] = {
 }
 
 #: Gains used when ``--gains`` is not given: the Table 1 reading that works (until a tuned set ships).
-DEFAULT_GAINS = "paper-cm"
+DEFAULT_GAINS = "paper-dm"
 
 #: Unit of each field, for display.
 UNITS: dict[str, str] = {

@@ -1,0 +1,263 @@
+"""Each step of the turning-point search on small hand-built scenes mirroring the paper's Figs. 2-7.
+
+Expected turning points are worked out by hand from the scene geometry (1-degree beams from the robot at
+the origin facing +x), as noted beside each case.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from turnpoint_jax.corners import extract_corners
+from turnpoint_jax.raycast import raycast
+from turnpoint_jax.turning_point import (
+    LEFT,
+    RIGHT,
+    corner_distances,
+    corridor_free,
+    drc_tangent,
+    passage_too_narrow,
+    path_test,
+    search,
+)
+from turnpoint_jax.types import (
+    MODE_LOCAL_MINIMUM,
+    MODE_STRAIGHT,
+    MODE_TURNING,
+    Corners,
+    Gains,
+    SimConfig,
+)
+from turnpoint_jax.world import to_world, world_from_dict
+
+CFG = SimConfig()
+GAINS = Gains.paper()
+FAR = [-50.0, -50.0, 50.0, 50.0]  # bounds out of range: beams that miss every obstacle read no return
+
+
+@jax.jit
+def _decide(pose, world, memory):
+    scan = raycast(pose, world, CFG)
+    corners, groups = extract_corners(scan, CFG)
+    return search(pose, world.goal, scan, corners, groups, memory, GAINS, CFG), corners
+
+
+def decide(goal, obstacles=(), walls=(), pose=(0.0, 0.0, 0.0), memory=0):
+    spec = world_from_dict(
+        {
+            "name": "t",
+            "bounds": FAR,
+            "start": list(pose),
+            "goal": list(goal),
+            "obstacles": [list(map(list, p)) for p in obstacles],
+            "walls": [list(map(list, w)) for w in walls],
+        }
+    )
+    world = to_world(spec, segment_capacity=32, circle_capacity=1)
+    tp, corners = _decide(jnp.asarray(pose, jnp.float32), world, jnp.int32(memory))
+    return tp, corners
+
+
+def test_free_corridor_is_straight_motion_to_the_goal():
+    tp, _ = decide((6.0, 1.0), walls=[[(3.0, 2.0), (3.0, 4.0)]])
+    assert int(tp.mode) == MODE_STRAIGHT
+    np.testing.assert_allclose(tp.point, (6.0, 1.0))
+
+
+def test_corridor_counts_only_with_the_goal_in_view():
+    # Goal straight behind the robot, nothing between: the corridor is not trusted (METHOD.md 9.2).
+    pose = jnp.zeros(3)
+    spec = world_from_dict(
+        {
+            "name": "t",
+            "bounds": FAR,
+            "start": [0, 0, 0],
+            "goal": [-4.0, 0.0],
+            "walls": [[[3.0, -1.0], [3.0, 1.0]]],
+        }
+    )
+    scan = raycast(pose, to_world(spec), CFG)
+    assert not bool(corridor_free(pose, jnp.array([-4.0, 0.0]), scan, CFG))
+    assert bool(corridor_free(pose, jnp.array([2.0, 1.5]), scan, CFG))
+
+
+def test_corridor_as_wide_as_the_robot():
+    # A wall from (3, offset) up: its lowest return is the first beam above the end. Offset 0.2: beam 4 deg at
+    # y = 3 tan 4 = 0.210 < 0.25 blocks a 0.25 m radius robot; offset 0.27: beam 6 deg at 0.315 does not.
+    for offset, free in ((0.2, False), (0.27, True)):
+        tp, _ = decide((6.0, 0.0), walls=[[(3.0, offset), (3.0, 3.0)]])
+        assert (int(tp.mode) == MODE_STRAIGHT) == free, offset
+
+
+def test_a2_picks_the_end_point_with_the_shortest_detour():
+    # Fig. 2: a wall across the way, ends at y = -1 and y = 1.5, goal (6, 0). Detours: 2 sqrt(10) = 6.32
+    # via the lower end, 2 sqrt(11.25) = 6.71 via the upper one. The lowest return is beam -18 deg at
+    # (3, 3 tan 18) = (3, -0.975); it is the first point of its group, passed on the robot's left (+1).
+    tp, _ = decide((6.0, 0.0), walls=[[(3.0, -1.0), (3.0, 1.5)]])
+    assert int(tp.mode) == MODE_TURNING
+    np.testing.assert_allclose(tp.point, (3.0, -3.0 * math.tan(math.radians(18))), atol=1e-4)
+    assert int(tp.side) == 1
+
+
+def test_a3_drops_a_free_segment_narrower_than_the_robot():
+    # Fig. 3: a 0.4 m gap on the straight line (detour ~6.0 m) is narrower than the 0.5 m robot. Next best:
+    # the upper wall's end, last return beam 39 deg at (3, 3 tan 39) = (3, 2.43), detour 7.72 m, against
+    # the lower end's (3, -2.90), 8.34 m. It ends its group: passed on the robot's right (-1).
+    tp, _ = decide((6.0, 0.0), walls=[[(3.0, -2.9), (3.0, -0.2)], [(3.0, 0.2), (3.0, 2.5)]])
+    assert int(tp.mode) == MODE_TURNING
+    np.testing.assert_allclose(tp.point, (3.0, 3.0 * math.tan(math.radians(39))), atol=1e-4)
+    assert int(tp.side) == -1
+
+
+def test_a3_takes_a_gap_when_it_is_wide_enough():
+    # A 0.9 m gap (y in [-0.5, 0.4]), goal (6, 1.5) off the line through it. Via the gap's upper end, beam
+    # 8 deg at (3, 0.4216): 3.03 + 3.19 = 6.22 m; via the wall's top (3, 2.43): 7.0 m. The gap's upper end
+    # starts its group: passed on the robot's left (+1).
+    tp, _ = decide((6.0, 1.5), walls=[[(3.0, -2.9), (3.0, -0.5)], [(3.0, 0.4), (3.0, 2.5)]])
+    assert int(tp.mode) == MODE_TURNING
+    np.testing.assert_allclose(tp.point, (3.0, 3.0 * math.tan(math.radians(8))), atol=1e-4)
+    assert int(tp.side) == 1
+
+
+def test_b1_drops_a_segment_whose_entrance_is_too_narrow():
+    # Fig. 4: wall x = 3, y in [-2, 1]; a box [3.3, 3.6] x [1.3, 1.6] sits beyond the wall's top, leaving a
+    # free segment 0.66 m wide between (3, 0.975) and the box's first return (3.57, 1.3) -- wide enough for
+    # A3 -- but the box corner (3.3, ~1.33) is only ~0.36 m from the wall's top across the line: B1 drops
+    # the segment (both its ends). Next best detour: the box's last return, beam 25 deg at
+    # (3.3, 3.3 tan 25) = (3.3, 1.539), 6.75 m (the wall's bottom costs 7.15 m), passed on the right.
+    box = [(3.3, 1.3), (3.6, 1.3), (3.6, 1.6), (3.3, 1.6)]
+    tp, corners = decide((6.0, 0.0), obstacles=[box], walls=[[(3.0, -2.0), (3.0, 1.0)]])
+    assert int(tp.mode) == MODE_TURNING
+    np.testing.assert_allclose(tp.point, (3.3, 3.3 * math.tan(math.radians(25))), atol=1e-4)
+    assert int(tp.side) == -1
+    # The rejected candidate, tested alone: too narrow.
+    top = np.asarray(corners.points)[
+        np.argmin(np.abs(np.asarray(corners.points)[:, 1] - 0.975) + 10 * ~np.asarray(corners.valid))
+    ]
+    beam = int(np.asarray(corners.beam)[np.argmin(np.linalg.norm(np.asarray(corners.points) - top, axis=1))])
+    narrow = passage_too_narrow(
+        jnp.zeros(3),
+        jnp.asarray(top),
+        jnp.int32(beam),
+        jnp.int32(-1),
+        corners,
+        corner_distances(corners),
+        CFG,
+    )
+    assert bool(narrow)
+
+
+def hand_corners(points, groups=None):
+    points = np.asarray(points, np.float32)
+    m = 8
+    pad = np.zeros((m, 2), np.float32)
+    pad[: len(points)] = points
+    group = np.full(m, -1, np.int32)
+    group[: len(points)] = np.arange(len(points)) if groups is None else groups
+    return Corners(
+        points=jnp.asarray(pad),
+        beam=jnp.arange(m, dtype=jnp.int32) * 10,
+        group=jnp.asarray(group),
+        valid=jnp.arange(m) < len(points),
+    )
+
+
+def test_b1_point_to_point_and_point_to_segment():
+    pose = jnp.zeros(3)
+    target = jnp.array([4.0, 0.0])
+    # Target (beam 0) on the right by its side; a corner 0.45 m above it across the line: too narrow.
+    c = hand_corners([(4.0, 0.0), (4.0, 0.45)])
+    assert bool(passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG))
+    c = hand_corners([(4.0, 0.0), (4.0, 0.6)])
+    assert not bool(
+        passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)
+    )
+    # Two corners of one group on the left, 0.58 and 0.5 m from the target, but their edge passes 0.3 m
+    # from it: point-to-segment catches it.
+    c = hand_corners([(4.0, 0.0), (3.5, 0.3), (4.4, 0.3)], groups=[0, 1, 1])
+    assert bool(passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG))
+    # The same two corners in different groups are no surface: only point-to-point counts.
+    c = hand_corners([(4.0, 0.0), (3.5, 0.3), (4.4, 0.3)], groups=[0, 1, 2])
+    assert not bool(
+        passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)
+    )
+    # A corner beyond |p_c p_tt| + one diameter is ignored (METHOD.md 9.2).
+    c = hand_corners([(4.0, 0.0), (4.6, 0.3)])
+    assert not bool(
+        passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)
+    )
+
+
+def test_drc_tangent_geometry():
+    # Centre 4 m ahead, R = 0.4: the tangent leaves at asin(0.1) beside the centre, sqrt(16 - 0.16) long.
+    alpha = math.asin(0.1)
+    reach = math.sqrt(16 - 0.16)
+    for side in (1, -1):
+        via, inside = drc_tangent(jnp.zeros(3), jnp.array([4.0, 0.0]), jnp.int32(side), jnp.float32(0.4))
+        heading = -side * alpha  # keep the centre on the left (+1): pass to its right
+        np.testing.assert_allclose(
+            via, (reach * math.cos(heading), reach * math.sin(heading), heading), atol=1e-5
+        )
+        assert not bool(inside)
+        # The tangent point is on the circle, its direction perpendicular to the radius.
+        assert abs(math.hypot(float(via[0]) - 4.0, float(via[1])) - 0.4) < 1e-5
+    via, inside = drc_tangent(
+        jnp.array([3.8, 0.0, 0.0]), jnp.array([4.0, 0.0]), jnp.int32(1), jnp.float32(0.4)
+    )
+    assert bool(inside)
+    # On the circle at (3.6, 0), counter-clockwise around the centre: heading -pi/2.
+    np.testing.assert_allclose(via, (3.6, 0.0, -math.pi / 2), atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("intruder", "side"), [((2.0, 0.55), -1), ((2.0, 0.95), 1)], ids=["right-of-path", "left-of-path"]
+)
+def test_b2_replaces_the_candidate_by_an_intruding_corner(intruder, side):
+    # Fig. 5: target (4, 1) passed on the right; the tangent path leaves at atan(1/4) + asin(0.4/sqrt(17))
+    # = 19.6 deg. A corner at 2 m within 0.4 m of that path (0.15 m right of it, or 0.22 m left) becomes
+    # the turning point, passed on its own side of the path.
+    c = hand_corners([(4.0, 1.0), intruder, (-0.2, 0.1), (6.0, 2.0)])
+    point, beam, s = path_test(
+        jnp.zeros(3), jnp.array([4.0, 1.0]), jnp.int32(0), jnp.int32(-1), c, GAINS, CFG
+    )
+    np.testing.assert_allclose(point, intruder)
+    assert int(s) == side and int(beam) == 10
+
+
+def test_b2_keeps_a_candidate_whose_path_is_clear():
+    c = hand_corners([(4.0, 1.0), (2.0, 0.0), (-0.3, 0.5), (5.0, 1.3)])  # 0.67 m off, behind, farther
+    point, _, s = path_test(jnp.zeros(3), jnp.array([4.0, 1.0]), jnp.int32(0), jnp.int32(-1), c, GAINS, CFG)
+    np.testing.assert_allclose(point, (4.0, 1.0))
+    assert int(s) == -1
+
+
+# Fig. 6-7: inside a U (walls y = 1 and y = -1.2 from x = -3 to 2.5, bottom x = 2.5): every beam returns,
+# so there is no free segment: a local minimum. The scan's end points are (0, 1) at +90 deg and (0, -1.2)
+# at -90 deg; detours to the goal (6, 0) are 1 + sqrt(37) = 7.08 (left) and 1.2 + sqrt(37.44) = 7.32.
+U_WALLS = [[(-3.0, 1.0), (2.5, 1.0)], [(2.5, 1.0), (2.5, -1.2)], [(2.5, -1.2), (-3.0, -1.2)]]
+
+
+def test_local_minimum_takes_the_shorter_end_and_remembers_it():
+    tp, _ = decide((6.0, 0.0), walls=U_WALLS)
+    assert int(tp.mode) == MODE_LOCAL_MINIMUM
+    np.testing.assert_allclose(tp.point, (0.0, 1.0), atol=1e-5)
+    assert int(tp.memory) == LEFT
+    assert int(tp.side) == -1  # escaping around the left end keeps it on the robot's right
+
+
+def test_local_minimum_keeps_the_remembered_side():
+    # The weight method: once RIGHT is remembered, the longer right end is taken.
+    tp, _ = decide((6.0, 0.0), walls=U_WALLS, memory=RIGHT)
+    assert int(tp.mode) == MODE_LOCAL_MINIMUM
+    np.testing.assert_allclose(tp.point, (0.0, -1.2), atol=1e-5)
+    assert int(tp.memory) == RIGHT and int(tp.side) == 1
+
+
+def test_memory_survives_turning_and_is_forgotten_on_a_free_corridor():
+    tp, _ = decide((6.0, 0.0), walls=[[(3.0, -1.0), (3.0, 1.5)]], memory=RIGHT)
+    assert int(tp.mode) == MODE_TURNING and int(tp.memory) == RIGHT
+    tp, _ = decide((6.0, 0.0), memory=RIGHT)
+    assert int(tp.mode) == MODE_STRAIGHT and int(tp.memory) == 0
