@@ -18,6 +18,8 @@ Keys:
 - ``walls``: thin line segments ``[[x0, y0], [x1, y1]]`` of non-zero length.
 - ``goal_radius``: success tolerance around the goal, > 0 (default 0.1).
 - ``description``: free text.
+- ``meta``: an object of plain JSON facts about the world that are not geometry (its suite, the
+  benchmark's reference path length, a robot profile); kept by ``to_dict``.
 
 Any other key is rejected with an error naming it, so a typo does not silently drop data; keys that
 start with ``x-`` or ``_`` are extensions and comments: they are accepted and ignored (and not kept by
@@ -40,6 +42,7 @@ import numbers
 import os
 import tempfile
 from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,6 +62,7 @@ FORMAT_KEYS = (
     "obstacles",
     "circles",
     "walls",
+    "meta",
 )
 REQUIRED_KEYS = ("name", "bounds", "start", "goal")
 DEFAULT_GOAL_RADIUS = 0.1  # [m]
@@ -103,6 +107,7 @@ class WorldSpec:
     goal_radius: float = DEFAULT_GOAL_RADIUS  # [m]
     source: str = "<dict>"  # file it was read from
     description: str = ""  # free text
+    meta: dict = dataclasses.field(default_factory=dict)  # JSON-able facts about the world (suite, scoring)
 
     def segments(self) -> np.ndarray:
         """(S, 2, 2) [m]: the 4 bounds edges, then every polygon edge (closing edge included), walls."""
@@ -116,6 +121,8 @@ class WorldSpec:
         d: dict[str, Any] = {"name": self.name}
         if self.description:
             d["description"] = self.description
+        if self.meta:
+            d["meta"] = json.loads(json.dumps(self.meta))
         d["bounds"] = [float(v) for v in self.bounds]
         d["start"] = [float(v) for v in self.start]
         d["goal"] = [float(v) for v in self.goal]
@@ -291,6 +298,16 @@ def _parse_name(d: dict, source: str) -> str:
     return name
 
 
+def _parse_meta(d: dict, source: str) -> dict:
+    meta = d.get("meta", {})
+    if not isinstance(meta, dict):
+        raise WorldError(source, "meta", f"expected an object, got {_type_name(meta)}")
+    try:
+        return json.loads(json.dumps(meta, allow_nan=False))
+    except (TypeError, ValueError) as err:
+        raise WorldError(source, "meta", f"not plain JSON: {err}") from None
+
+
 def _parse_description(d: dict, source: str) -> str:
     text = d.get("description", "")
     if not isinstance(text, str):
@@ -389,6 +406,7 @@ def world_from_dict(d: Any, source: str = "<dict>") -> WorldSpec:
     _check_keys(d, source)
     name = _parse_name(d, source)
     description = _parse_description(d, source)
+    meta = _parse_meta(d, source)
     bounds = _parse_bounds(d, source)
     start_raw = _numbers(d["start"], source, "start", (2, 3))
     gx, gy = _numbers(d["goal"], source, "goal", (2,))
@@ -413,6 +431,7 @@ def world_from_dict(d: Any, source: str = "<dict>") -> WorldSpec:
         goal_radius=goal_radius,
         source=source,
         description=description,
+        meta=meta,
     )
 
 
