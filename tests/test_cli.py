@@ -46,6 +46,8 @@ WORLD_KEYS = {
     "mean_speed_mps",
     "min_clearance_m",
     "local_minima",
+    "local_minimum_escapes",
+    "turning_points",
 }
 SUMMARY_KEYS = {
     "n",

@@ -561,7 +561,13 @@ def test_installed_package_data_comes_first(tmp_path, monkeypatch):
 
 
 def test_meta_round_trips_and_must_be_an_object():
-    d = {"name": "m", "bounds": [0, 0, 4, 4], "start": [1, 1], "goal": [3, 3], "meta": {"suite": "x", "L": 1.5}}
+    d = {
+        "name": "m",
+        "bounds": [0, 0, 4, 4],
+        "start": [1, 1],
+        "goal": [3, 3],
+        "meta": {"suite": "x", "L": 1.5},
+    }
     spec = world_from_dict(d)
     assert spec.meta == {"suite": "x", "L": 1.5}
     assert world_from_dict(spec.to_dict()).meta == spec.meta

@@ -114,20 +114,56 @@ def distinct_turning_points(traj: Trajectory, tol: float = TURNING_POINT_TOLERAN
     return kept
 
 
-def world_row(spec: WorldSpec, result: Result) -> dict[str, Any]:
-    """One world's entry of the eval report, from its (unbatched) ``Result``."""
+def world_row(
+    spec: WorldSpec,
+    result: Result,
+    *,
+    vmax: float | None = None,
+    shortest: float | None = None,
+    suite: str | None = None,
+) -> dict[str, Any]:
+    """One world's entry of the eval report, from its (unbatched) ``Result``.
+
+    Args:
+      spec: the world.
+      result: its outcome.
+      vmax: [m/s] the robot's top speed, for the speed and time ratios.
+      shortest: [m] the true shortest path for the robot's disc (None: unknown; inf: unreachable).
+      suite: the label of the suite the world came from.
+    """
     reached = bool(result.reached)
-    return {
-        "name": spec.name,
-        "reached": reached,
-        "collided": bool(result.collided),
-        "timed_out": bool(result.timed_out),
-        "time_to_goal_s": _num(result.time_to_goal, 3) if reached else None,
-        "path_length_m": _num(result.path_length),
-        "mean_speed_mps": _num(result.mean_speed),
-        "min_clearance_m": _num(result.min_clearance),
-        "local_minima": int(result.local_minima),
-    }
+    time = float(result.time_to_goal)
+    path = float(result.path_length)
+    known = shortest is not None and math.isfinite(shortest) and shortest > 0.0
+    row: dict[str, Any] = {"name": spec.name}
+    if suite is not None:
+        row["suite"] = suite
+    row.update(
+        {
+            "reached": reached,
+            "collided": bool(result.collided),
+            "timed_out": bool(result.timed_out),
+            "time_to_goal_s": _num(time, 3) if reached else None,
+            "path_length_m": _num(path),
+            "mean_speed_mps": _num(result.mean_speed),
+            "min_clearance_m": _num(result.min_clearance),
+            "local_minima": int(result.local_minima),
+            "local_minimum_escapes": int(result.escapes),
+            "turning_points": int(result.turning_points),
+        }
+    )
+    if vmax is not None:
+        row["speed_ratio"] = _num(float(result.mean_speed) / vmax)
+    if shortest is not None:
+        row["shortest_path_m"] = _num(shortest) if known else None
+        row["path_ratio"] = _num(path / shortest) if known and reached else None
+        if vmax is not None:
+            row["time_ratio"] = _num(time / (shortest / vmax)) if known and reached else None
+    if "barn_path_length_m" in spec.meta:
+        from turnpoint_jax.barn import barn_score
+
+        row["barn_score"] = _num(barn_score(reached, time, float(spec.meta["barn_path_length_m"])))
+    return row
 
 
 def summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

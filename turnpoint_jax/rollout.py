@@ -37,6 +37,8 @@ from turnpoint_jax.types import (
 )
 from turnpoint_jax.velocity import next_angular_velocity, next_linear_velocity
 
+_SAME_POINT = 0.05  # [m] a turning point this close to the last one is the same one
+
 #: Times ``simulate`` was traced, per static configuration (for compile-once checks).
 TRACE_COUNT: collections.Counter = collections.Counter()
 
@@ -88,6 +90,9 @@ def init_state(world: World, key: Array) -> SimState:
         turning_steps=izero,
         local_minimum_steps=izero,
         local_minima=izero,
+        escapes=izero,
+        turning_points=izero,
+        last_turning_point=jnp.full((2,), jnp.inf, world.start.dtype),
         key=key,
     )
 
@@ -109,6 +114,9 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
     t = steps * jnp.asarray(cfg.dt, pose.dtype)  # not a running sum: no float drift over the horizon
     out_of_time = steps >= cfg.num_steps
     entered_minimum = (p.mode == MODE_LOCAL_MINIMUM) & (state.memory == 0)
+    escaped = (state.memory != 0) & (p.memory == 0)
+    avoiding = p.mode != MODE_STRAIGHT
+    new_point = avoiding & ~(safe_norm(p.turning_point - state.last_turning_point) <= _SAME_POINT)
     new = SimState(
         pose=pose,
         v=v,
@@ -125,6 +133,9 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
         turning_steps=state.turning_steps + (p.mode == MODE_TURNING),
         local_minimum_steps=state.local_minimum_steps + (p.mode == MODE_LOCAL_MINIMUM),
         local_minima=state.local_minima + entered_minimum,
+        escapes=state.escapes + escaped,
+        turning_points=state.turning_points + new_point,
+        last_turning_point=jnp.where(avoiding, p.turning_point, state.last_turning_point),
         key=key,
     )
     # A finished rollout stays as it ended.
@@ -157,6 +168,8 @@ def result(state: SimState) -> Result:
         turning_steps=state.turning_steps,
         local_minimum_steps=state.local_minimum_steps,
         local_minima=state.local_minima,
+        escapes=state.escapes,
+        turning_points=state.turning_points,
     )
 
 

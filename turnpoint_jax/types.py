@@ -177,6 +177,9 @@ class SimState(NamedTuple):
     turning_steps: Array  # () int32 steps spent in turning mode
     local_minimum_steps: Array  # () int32 steps spent in local-minimum mode
     local_minima: Array  # () int32 times a local minimum was entered
+    escapes: Array  # () int32 times a remembered local-minimum side was released (corridor free again)
+    turning_points: Array  # () int32 turning points used (a new one: more than 5 cm from the last)
+    last_turning_point: Array  # (2,) [m] the turning point of the last non-straight step
     key: Array  # PRNG key for range noise
 
 
@@ -208,3 +211,5 @@ class Result(NamedTuple):
     turning_steps: Array  # () int32
     local_minimum_steps: Array  # () int32
     local_minima: Array  # () int32
+    escapes: Array  # () int32
+    turning_points: Array  # () int32

@@ -35,6 +35,7 @@ code here is plain numpy; only ``to_world`` and ``pack_worlds`` build JAX arrays
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
@@ -42,7 +43,6 @@ import numbers
 import os
 import tempfile
 from collections.abc import Sequence
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
