@@ -283,3 +283,29 @@ def plot_rollout(
     check_plot_path(path)
     fig = rollout_figure(spec, records, result, cfg, gains)
     save_figure(fig, path)
+
+
+def suite_grid_figure(
+    specs: list[WorldSpec], records: StepRecord, results: Result, outcomes: list[str], *, columns: int = 4
+) -> Figure:
+    """A grid of worlds with their recorded trajectories; ``records`` and ``results`` are batched (B, ...)."""
+    n = len(specs)
+    cols = min(columns, n)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(3.4 * cols, 3.0 * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    colour = {"reached": GREEN, "collided": VERMILLION, "timed out": ORANGE}
+    for i, spec in enumerate(specs):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        plot_world(spec, ax)
+        done = np.asarray(records.done[i])
+        pose = np.asarray(records.pose[i])[~done]
+        final = np.asarray(results.final_pose[i])
+        xy = np.vstack([pose[:, :2], final[None, :2]]) if len(pose) else final[None, :2]
+        ax.plot(xy[:, 0], xy[:, 1], color=colour.get(outcomes[i], BLUE), linewidth=1.4, zorder=4)
+        ax.set_title(f"{spec.name}: {outcomes[i]}", fontsize=8, color=colour.get(outcomes[i], BLACK))
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=6)
+        ax.set_xlabel("x [m]", fontsize=7)
+        ax.set_ylabel("y [m]", fontsize=7)
+    return fig

@@ -161,6 +161,7 @@ def result(state: SimState) -> Result:
         collided=state.collided,
         timed_out=~state.reached & ~state.collided,
         time_to_goal=state.time_to_goal,
+        steps=state.steps,
         path_length=state.path_length,
         mean_speed=state.path_length / jnp.maximum(state.t, 1e-9),
         min_clearance=state.min_clearance,

@@ -204,6 +204,7 @@ class Result(NamedTuple):
     collided: Array  # () bool
     timed_out: Array  # () bool
     time_to_goal: Array  # () [s], max_time unless reached
+    steps: Array  # () int32 control steps run (until reached, collided or out of time)
     path_length: Array  # () [m]
     mean_speed: Array  # () [m/s] path length over time driven
     min_clearance: Array  # () [m]

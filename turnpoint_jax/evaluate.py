@@ -1,0 +1,181 @@
+"""Evaluation of many worlds: fixed-size chunks, robot profiles, shortest paths, per-suite statistics.
+
+Worlds are run in chunks of ``chunk`` worlds packed to one capacity, so memory stays bounded however many
+worlds there are and every chunk reuses one compiled program (the last chunk is padded with copies of its
+first world, whose results are dropped). Worlds that carry a robot profile or a time limit in their
+``meta`` (BARN) run with that profile's radius, top speed and horizon.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from turnpoint_jax.gains_io import gains_to_dict
+from turnpoint_jax.metrics import suite_statistics
+from turnpoint_jax.results import config_dict, summary, unbatch, world_row
+from turnpoint_jax.rollout import simulate
+from turnpoint_jax.types import Gains, Result, SimConfig
+from turnpoint_jax.world import WorldSpec, pack_worlds
+
+DEFAULT_CHUNK = 256  # worlds per simulate call
+_CAPACITY_STEP = 16  # capacities are rounded up to a multiple of this, to share compiled programs
+
+
+@dataclasses.dataclass(frozen=True)
+class Suite:
+    """Worlds named together on the command line (a file, a folder, a built-in suite or a spec)."""
+
+    label: str
+    specs: tuple[WorldSpec, ...]
+
+
+def robot_profile(spec: WorldSpec) -> dict[str, float] | None:
+    """The robot a world asks for in ``meta["robot_profile"]`` (radius [m], v_max [m/s]), if any."""
+    name = spec.meta.get("robot_profile")
+    if name is None:
+        return None
+    if name == "jackal":
+        from turnpoint_jax.barn import BARN_ROBOT
+
+        return dict(BARN_ROBOT)
+    raise ValueError(f"{spec.source}: meta.robot_profile: unknown profile {name!r}")
+
+
+def _setting(spec: WorldSpec, cfg: SimConfig, gains: Gains) -> tuple[SimConfig, Gains]:
+    """The configuration and gains one world runs with (its robot profile and time limit applied)."""
+    profile = robot_profile(spec)
+    if profile is not None:
+        cfg = dataclasses.replace(cfg, radius=float(profile["radius"]))
+        gains = gains._replace(Vmax=np.float32(profile["v_max"]))
+    limit = spec.meta.get("time_limit_s")
+    if limit is not None:
+        cfg = dataclasses.replace(cfg, max_time=float(limit))
+    return cfg, gains
+
+
+def _round_up(n: int) -> int:
+    return max(_CAPACITY_STEP, -(-n // _CAPACITY_STEP) * _CAPACITY_STEP)
+
+
+class _Progress:
+    """A progress bar on stderr (tqdm) with worlds/s and world-steps/s; silent when disabled."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.bar = None
+        self.steps = 0
+        self.start = time.perf_counter()
+        if enabled and total:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="world", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+
+    def update(self, worlds: int, steps: int) -> None:
+        self.steps += steps
+        if self.bar is not None:
+            self.bar.update(worlds)
+            elapsed = max(time.perf_counter() - self.start, 1e-9)
+            self.bar.set_postfix_str(f"{self.steps / elapsed:,.0f} world-steps/s")
+
+    def close(self) -> float:
+        if self.bar is not None:
+            self.bar.close()
+        return time.perf_counter() - self.start
+
+
+def run_worlds(specs: Sequence[WorldSpec], gains: Gains, cfg: SimConfig, *, chunk: int = DEFAULT_CHUNK):
+    """Simulate worlds that share one configuration, in chunks; yields (index, unbatched Result) per chunk."""
+    specs = list(specs)
+    if not specs:
+        return
+    seg_cap = _round_up(max(len(s.segments()) for s in specs))
+    circ_cap = _round_up(max(len(s.circles) for s in specs))
+    size = min(chunk, len(specs))
+    for lo in range(0, len(specs), size):
+        part = specs[lo : lo + size]
+        padded = part + [part[0]] * (size - len(part))
+        worlds = pack_worlds(padded, segment_capacity=seg_cap, circle_capacity=circ_cap)
+        result, _ = simulate(worlds, gains, cfg)
+        result = type(result)(*(np.asarray(a) for a in result))
+        yield [(lo + i, unbatch(result, i)) for i in range(len(part))]
+
+
+def evaluate(
+    suites: Sequence[Suite],
+    gains: Gains,
+    cfg: SimConfig,
+    *,
+    gains_name: str | None = None,
+    chunk: int = DEFAULT_CHUNK,
+    shortest: bool = True,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Evaluate every world of every suite; the eval report with per-suite statistics.
+
+    Args:
+      suites: labelled groups of worlds.
+      gains: the planner's gains (a world's robot profile may replace Vmax).
+      cfg: the base configuration (a world's profile may replace radius and horizon).
+      gains_name: preset name or file the gains came from, for the report.
+      chunk: worlds per simulate call.
+      shortest: compute each world's true shortest path (on a worker thread, while JAX runs).
+      progress: show a progress bar on stderr.
+
+    Returns:
+      ``{"gains", "config", "summary", "suites": {label: statistics}, "worlds": [rows]}``; ``summary``
+      and each row keep the core eval schema.
+    """
+    entries = [(suite.label, spec) for suite in suites for spec in suite.specs]
+    settings: dict[tuple, list[int]] = {}
+    for i, (_, spec) in enumerate(entries):
+        c, g = _setting(spec, cfg, gains)
+        settings.setdefault((c, float(g.Vmax)), []).append(i)
+
+    pool = ThreadPoolExecutor(max_workers=1) if shortest else None
+    futures = {}
+    if pool is not None:
+        from turnpoint_jax.shortest_path import shortest_path_length
+
+        for key, idx in settings.items():
+            radius = key[0].radius
+            for i in idx:
+                futures[i] = pool.submit(shortest_path_length, entries[i][1], radius)
+
+    bar = _Progress(len(entries), progress)
+    results: dict[int, Result] = {}
+    total_steps = 0
+    for (c, vmax), idx in settings.items():
+        g = gains._replace(Vmax=np.float32(vmax))
+        for part in run_worlds([entries[i][1] for i in idx], g, c, chunk=chunk):
+            steps = sum(int(r.steps) for _, r in part)
+            results.update((idx[j], r) for j, r in part)
+            total_steps += steps
+            bar.update(len(part), steps)
+    elapsed = bar.close()
+
+    rows = []
+    for i, (label, spec) in enumerate(entries):
+        c, g = _setting(spec, cfg, gains)
+        length = futures[i].result() if i in futures else None
+        rows.append(world_row(spec, results[i], vmax=float(g.Vmax), shortest=length, suite=label))
+    if pool is not None:
+        pool.shutdown()
+    labels = list(dict.fromkeys(label for label, _ in entries))
+    return {
+        "gains": gains_to_dict(gains),
+        "config": config_dict(cfg, gains_name),
+        "summary": summary(rows),
+        "suites": {label: suite_statistics([r for r in rows if r["suite"] == label]) for label in labels},
+        "timing": {
+            "seconds": round(elapsed, 3),
+            "worlds_per_s": round(len(entries) / elapsed, 2) if elapsed > 0 else None,
+            "world_steps_per_s": round(total_steps / elapsed, 1) if elapsed > 0 else None,
+        },
+        "worlds": rows,
+    }

@@ -1,0 +1,117 @@
+"""World arguments of the command line: files, folders, shipped suites, generators and benchmarks.
+
+One argument names one suite:
+
+- ``WORLD.json`` or a folder of them;
+- ``builtin:SUITE`` (a shipped suite) or ``builtin:SUITE/NAME`` (one shipped world);
+- a generator spec ``KIND:COUNT[:key=value,...]`` such as ``random:4096:seed=0`` (``turnpoint_jax.generators``);
+- ``barn:all``, ``barn:train`` or ``barn:test`` (the BARN worlds, from the data folder);
+- ``movingai:MAP[:count=N,first=K,mpc=M]``, a ``.map`` file under the data folder's ``movingai/`` (or a
+  path) with its ``.map.scen`` scenarios.
+
+Benchmark data is not shipped: its folder comes from ``data_dir`` (``--data DIR``) or the
+``TURNPOINT_DATA`` environment variable.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from turnpoint_jax.evaluate import Suite
+from turnpoint_jax.world import BUILTIN_PREFIX, WorldError, WorldSpec, builtin_suite_dir, expand_world_args
+
+DATA_ENV = "TURNPOINT_DATA"
+BARN_SPLITS = ("all", "train", "test")
+
+
+def data_folder(arg: str, data_dir: str | os.PathLike | None) -> Path:
+    """The benchmark data folder for ``arg``: ``data_dir``, else $TURNPOINT_DATA; it must exist."""
+    folder = data_dir if data_dir is not None else os.environ.get(DATA_ENV)
+    if not folder:
+        raise WorldError(arg, "data", f"needs the benchmark data folder: pass --data DIR or set {DATA_ENV}")
+    path = Path(folder)
+    if not path.is_dir():
+        raise WorldError(arg, "data", f"data folder {str(path)!r} does not exist")
+    return path
+
+
+def _builtin_world(arg: str) -> str:
+    """``builtin:SUITE/NAME`` -> the path of that shipped world."""
+    suite, _, name = arg[len(BUILTIN_PREFIX) :].partition("/")
+    folder = builtin_suite_dir(suite)
+    path = folder / (name if name.endswith(".json") else f"{name}.json")
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in folder.glob("*.json")))
+        raise WorldError(arg, "(world)", f"no world {name!r} in suite {suite!r} (available: {known})")
+    return str(path)
+
+
+def _options(arg: str, text: str, allowed: dict[str, type]) -> dict:
+    out = {}
+    for item in filter(None, text.replace(":", ",").split(",")):
+        key, sep, value = item.partition("=")
+        if not sep or key not in allowed:
+            raise WorldError(arg, "(spec)", f"unknown option {item!r} (options: {', '.join(allowed)})")
+        try:
+            out[key] = allowed[key](value)
+        except ValueError:
+            raise WorldError(arg, key, f"expected {allowed[key].__name__}, got {value!r}") from None
+    return out
+
+
+def _movingai(arg: str, data_dir) -> list[WorldSpec]:
+    from turnpoint_jax.movingai import load_movingai
+
+    rest = arg[len("movingai:") :]
+    name, _, opts = rest.partition(":")
+    options = _options(arg, opts, {"count": int, "first": int, "mpc": float})
+    path = Path(name)
+    if not path.is_absolute() and not path.is_file():
+        path = data_folder(arg, data_dir) / "movingai" / name
+    if path.suffix != ".map":
+        path = path.with_name(path.name + ".map")
+    if not path.is_file():
+        raise WorldError(arg, "(map)", f"no map file {str(path)!r}")
+    scen = path.with_name(path.name + ".scen")
+    return load_movingai(
+        path,
+        scen if scen.is_file() else None,
+        metres_per_cell=options.get("mpc", 0.1),
+        count=options.get("count", 100),
+        first=options.get("first", 0),
+    )
+
+
+def resolve_suite(arg: str, *, data_dir: str | os.PathLike | None = None) -> Suite:
+    """The worlds one command-line argument names, labelled by the argument."""
+    if arg.startswith(BUILTIN_PREFIX) and "/" in arg:
+        specs = expand_world_args([_builtin_world(arg)])
+    elif arg.startswith("barn:"):
+        from turnpoint_jax.barn import load_barn
+
+        split = arg[len("barn:") :]
+        if split not in BARN_SPLITS:
+            raise WorldError(arg, "(split)", f"unknown BARN split {split!r} (use {', '.join(BARN_SPLITS)})")
+        specs = load_barn(data_folder(arg, data_dir), split)
+    elif arg.startswith("movingai:"):
+        specs = _movingai(arg, data_dir)
+    elif _is_generator_spec(arg):
+        from turnpoint_jax.generators import worlds_from_spec
+
+        specs = worlds_from_spec(arg)
+    else:
+        specs = expand_world_args([arg])
+    return Suite(label=arg, specs=tuple(specs))
+
+
+def _is_generator_spec(arg: str) -> bool:
+    from turnpoint_jax.generators import GENERATORS
+
+    kind = arg.partition(":")[0]
+    return ":" in arg and kind in GENERATORS and not Path(arg).exists()
+
+
+def resolve_suites(args: Sequence[str], *, data_dir: str | os.PathLike | None = None) -> list[Suite]:
+    return [resolve_suite(a, data_dir=data_dir) for a in args]
