@@ -4,7 +4,8 @@ One argument names one suite:
 
 - ``WORLD.json`` or a folder of them;
 - ``builtin:SUITE`` (a shipped suite) or ``builtin:SUITE/NAME`` (one shipped world);
-- a generator spec ``KIND:COUNT[:key=value,...]`` such as ``random:4096:seed=0`` (``turnpoint_jax.generators``);
+- a generator spec ``KIND:COUNT[:key=value,...]`` such as ``random:4096:seed=0``
+  (``turnpoint_jax.generators``);
 - ``barn:all``, ``barn:train`` or ``barn:test`` (the BARN worlds, from the data folder);
 - ``movingai:MAP[:count=N,first=K,mpc=M]``, a ``.map`` file under the data folder's ``movingai/`` (or a
   path) with its ``.map.scen`` scenarios.
