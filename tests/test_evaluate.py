@@ -1,0 +1,90 @@
+"""Chunked evaluation: chunking does not change a world's result; robot profiles; CSV rows."""
+
+import csv
+import io
+import math
+
+import pytest
+
+from turnpoint_jax.evaluate import Suite, evaluate, world_setting
+from turnpoint_jax.gains_io import DEFAULT_GAINS, load_gains
+from turnpoint_jax.results import worlds_csv
+from turnpoint_jax.types import SimConfig
+from turnpoint_jax.world import expand_world_args, world_from_dict
+
+CFG = SimConfig(max_time=40.0)
+GAINS = load_gains(DEFAULT_GAINS)
+
+
+def room(name, goal_y):
+    return world_from_dict(
+        {
+            "name": name,
+            "bounds": [0, 0, 8, 6],
+            "start": [1.0, 3.0],
+            "goal": [7.0, goal_y],
+            "obstacles": [[[3.8, 2.4], [4.4, 2.4], [4.4, 3.6], [3.8, 3.6]]],
+        }
+    )
+
+
+SPECS = tuple(room(f"r{i}", 1.5 + 0.5 * i) for i in range(5))
+
+
+def test_chunk_size_does_not_change_results():
+    a, _ = evaluate([Suite("rooms", SPECS)], GAINS, CFG, chunk=2, shortest=False)
+    b, _ = evaluate([Suite("rooms", SPECS)], GAINS, CFG, chunk=5, shortest=False)
+    for ra, rb in zip(a["worlds"], b["worlds"], strict=True):
+        assert ra["name"] == rb["name"] and ra["reached"] == rb["reached"]
+        for key in ("path_length_m", "min_clearance_m", "time_to_goal_s"):
+            if ra[key] is None:
+                assert rb[key] is None
+            else:
+                assert ra[key] == pytest.approx(rb[key], abs=2e-4), key
+
+
+def test_suites_are_reported_separately_and_ratios_use_the_shortest_path():
+    suites = [
+        Suite("rooms", SPECS[:2]),
+        Suite("builtin:gaps", tuple(expand_world_args(["builtin:gaps"])[:1])),
+    ]
+    report, timing = evaluate(suites, GAINS, CFG, chunk=4)
+    assert list(report["suites"]) == ["rooms", "builtin:gaps"]
+    assert report["suites"]["rooms"]["n"] == 2
+    for w in report["worlds"]:
+        assert w["shortest_path_m"] is not None and w["shortest_path_m"] > 0
+        if w["reached"]:
+            # No path is shorter than the true shortest path (to the edge of the goal tolerance).
+            assert w["path_length_m"] >= w["shortest_path_m"] - 0.1 - 1e-3
+            assert w["path_ratio"] == pytest.approx(w["path_length_m"] / w["shortest_path_m"], rel=1e-3)
+    assert timing["world_steps_per_s"] > 0
+
+
+def test_a_worlds_robot_profile_sets_radius_speed_and_horizon():
+    spec = world_from_dict(
+        {
+            "name": "b",
+            "bounds": [0, 0, 8, 6],
+            "start": [1, 3],
+            "goal": [7, 3],
+            "meta": {"robot_profile": "jackal", "time_limit_s": 100.0},
+        }
+    )
+    cfg, gains = world_setting(spec, CFG, GAINS)
+    from turnpoint_jax.barn import BARN_ROBOT
+
+    assert cfg.radius == BARN_ROBOT["radius"] and cfg.max_time == 100.0
+    assert float(gains.Vmax) == pytest.approx(BARN_ROBOT["v_max"])
+    plain, _ = world_setting(SPECS[0], CFG, GAINS)
+    assert plain == CFG
+
+
+def test_csv_has_one_row_per_world_and_empty_cells_for_missing_values():
+    rows = [
+        {"name": "a", "reached": True, "time_to_goal_s": 3.5},
+        {"name": "b", "reached": False, "time_to_goal_s": None, "extra": 1},
+    ]
+    parsed = list(csv.DictReader(io.StringIO(worlds_csv(rows))))
+    assert [r["name"] for r in parsed] == ["a", "b"]
+    assert parsed[1]["time_to_goal_s"] == "" and parsed[0]["extra"] == ""
+    assert math.isclose(float(parsed[0]["time_to_goal_s"]), 3.5)
