@@ -54,9 +54,10 @@ def test_suites_are_reported_separately_and_ratios_use_the_shortest_path():
     for w in report["worlds"]:
         assert w["shortest_path_m"] is not None and w["shortest_path_m"] > 0
         if w["reached"]:
-            # No path is shorter than the true shortest path (to the edge of the goal tolerance).
+            # No path is shorter than the true shortest path to the edge of the goal disc (radius 0.1 m).
             assert w["path_length_m"] >= w["shortest_path_m"] - 0.1 - 1e-3
-            assert w["path_ratio"] == pytest.approx(w["path_length_m"] / w["shortest_path_m"], rel=1e-3)
+            assert w["path_ratio"] >= 1.0 - 1e-3
+            assert w["path_ratio"] == pytest.approx(w["path_length_m"] / (w["shortest_path_m"] - 0.1), rel=1e-3)
     assert timing["world_steps_per_s"] > 0
 
 
