@@ -48,6 +48,11 @@ WORLD_KEYS = {
     "local_minima",
     "local_minimum_escapes",
     "turning_points",
+    "suite",
+    "speed_ratio",
+    "shortest_path_m",
+    "path_ratio",
+    "time_ratio",
 }
 SUMMARY_KEYS = {
     "n",
@@ -233,7 +238,7 @@ def test_run_through_python_dash_m(worlds, tmp_path):
 def test_eval_json_schema(eval_output):
     assert eval_output["code"] == 0, eval_output["err"]
     report = json.loads(eval_output["json"].read_text())
-    assert set(report) == {"gains", "config", "summary", "worlds"}
+    assert set(report) == {"gains", "config", "summary", "suites", "worlds"}
     assert set(report["gains"]) == set(Gains._fields)
     assert set(report["summary"]) == SUMMARY_KEYS
     assert [w["name"] for w in report["worlds"]] == ["room", "corridor"]

@@ -57,7 +57,9 @@ def test_suites_are_reported_separately_and_ratios_use_the_shortest_path():
             # No path is shorter than the true shortest path to the edge of the goal disc (radius 0.1 m).
             assert w["path_length_m"] >= w["shortest_path_m"] - 0.1 - 1e-3
             assert w["path_ratio"] >= 1.0 - 1e-3
-            assert w["path_ratio"] == pytest.approx(w["path_length_m"] / (w["shortest_path_m"] - 0.1), rel=1e-3)
+            assert w["path_ratio"] == pytest.approx(
+                w["path_length_m"] / (w["shortest_path_m"] - 0.1), rel=1e-3
+            )
     assert timing["world_steps_per_s"] > 0
 
 

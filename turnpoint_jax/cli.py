@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
+from turnpoint_jax.evaluate import DEFAULT_CHUNK, evaluate, world_setting
 from turnpoint_jax.gains_io import (
     DEFAULT_GAINS,
     PRESET_DESCRIPTIONS,
@@ -34,22 +35,23 @@ from turnpoint_jax.gains_io import (
     gains_to_dict,
     load_gains,
 )
+from turnpoint_jax.generators import SpecError
 from turnpoint_jax.results import (
     MODE_NAMES,
     check_output_path,
-    eval_report,
     eval_table,
     outcome,
     run_report,
+    suite_table,
+    worlds_csv,
     write_json_atomic,
+    write_text_atomic,
 )
+from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import (
-    BUILTIN_PREFIX,
     WorldError,
     WorldSpec,
-    builtin_suite_dir,
-    expand_world_args,
     pack_worlds,
 )
 
@@ -83,6 +85,37 @@ def _max_time(text: str) -> float:
     return value
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _eval_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--csv", metavar="OUT.csv", help="write one row per world as CSV")
+    p.add_argument(
+        "--data", metavar="DIR", help=f"benchmark data folder for barn: and movingai: (or ${DATA_ENV})"
+    )
+    p.add_argument(
+        "--chunk",
+        type=_positive_int,
+        default=DEFAULT_CHUNK,
+        metavar="N",
+        help="worlds per batch (memory bound)",
+    )
+    p.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths (no path ratios)")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: on a terminal)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG,
@@ -113,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_run = sub.add_parser("run", help="simulate one world, recording every step")
     p_run.add_argument("world", metavar="WORLD", help="world JSON file or builtin:SUITE/NAME")
     common(p_run, plot=True)
+    p_run.add_argument("--data", metavar="DIR", help=f"benchmark data folder (or ${DATA_ENV})")
     p_run.set_defaults(func=cmd_run)
 
     p_eval = sub.add_parser("eval", help="simulate many worlds in one batch and tabulate the outcomes")
@@ -122,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="WORLD",
         help="world JSON file, folder, builtin:SUITE or builtin:SUITE/NAME",
     )
-    common(p_eval, plot=False)
+    common(p_eval, plot=True)
+    _eval_options(p_eval)
     p_eval.set_defaults(func=cmd_eval)
 
     p_gains = sub.add_parser("gains", help="list the gains presets or show one set of gains")
@@ -134,30 +169,14 @@ def build_parser() -> argparse.ArgumentParser:
     p_gains.set_defaults(func=cmd_gains)
 
     p_demo = sub.add_parser("demo", help=f"eval {' '.join(DEMO_WORLDS)} (what plain 'turnpoint' does)")
-    common(p_demo, plot=False)
+    common(p_demo, plot=True)
+    _eval_options(p_demo)
     p_demo.set_defaults(func=cmd_demo)
     return parser
 
 
 # ---------------------------------------------------------------------------------------------
 # Inputs and outputs, all checked before simulating.
-
-
-def _resolve_world_arg(arg: str) -> str:
-    """``builtin:SUITE/NAME`` -> the path of that shipped world; anything else unchanged."""
-    if not arg.startswith(BUILTIN_PREFIX) or "/" not in arg:
-        return arg
-    suite, _, name = arg[len(BUILTIN_PREFIX) :].partition("/")
-    folder = builtin_suite_dir(suite)
-    path = folder / (name if name.endswith(".json") else f"{name}.json")
-    if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in folder.glob("*.json")))
-        raise WorldError(arg, "(world)", f"no world {name!r} in suite {suite!r} (available: {known})")
-    return str(path)
-
-
-def _load_worlds(args: Sequence[str]) -> list[WorldSpec]:
-    return expand_world_args([_resolve_world_arg(a) for a in args])
 
 
 def _check_outputs(force: bool, json_path: str | None, plot_path: str | None = None) -> None:
@@ -202,15 +221,21 @@ def _fmt(value: float | None, unit: str, digits: int = 2) -> str:
 
 
 def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
-    (spec, *rest) = _load_worlds([args.world])
+    (suite,) = resolve_suites([args.world], data_dir=args.data)
+    (spec, *rest) = suite.specs
     if rest:
         raise CliError(f"{args.world}: holds {len(rest) + 1} worlds; 'run' takes one (use 'eval' for many)")
     gains = load_gains(args.gains)
     _check_outputs(args.force, args.json, args.plot)
-    cfg = _config(args.max_time, record=True)
+    cfg, gains = world_setting(spec, _config(args.max_time, record=True), gains)
+
+    from turnpoint_jax.shortest_path import shortest_path_length
 
     results, records = _simulate([spec], gains, cfg)
-    report = run_report(spec, results, records, gains, cfg, gains_name=args.gains)
+    shortest = shortest_path_length(spec, cfg.radius)
+    report = run_report(
+        spec, results, records, gains, cfg, gains_name=args.gains, shortest=shortest, suite=suite.label
+    )
     s = report["summary"]
     steps = report["mode_steps"]
     vmax = float(gains.Vmax)
@@ -229,6 +254,11 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
             else f"- (not reached; stopped at {ran:.2f} s of {cfg.max_time:g} s)",
         ),
         ("path length", _fmt(s["path_length_m"], "m")),
+        (
+            "shortest path",
+            _fmt(s["shortest_path_m"], "m")
+            + (f" (path / shortest {s['path_ratio']:.3f})" if s["path_ratio"] is not None else ""),
+        ),
         (
             "mean speed",
             _fmt(speed, "m/s", 3) + (f" ({speed / vmax:.2f} Vmax)" if vmax > 0 else ""),
@@ -257,20 +287,79 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
-def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) -> int:
-    specs = _load_worlds(world_args)
-    gains = load_gains(args.gains)
-    _check_outputs(args.force, args.json)
-    cfg = _config(args.max_time, record=False)
+_WORLD_TABLE_LIMIT = 40  # worlds: above this only the per-suite table is printed
 
-    results, _ = _simulate(specs, gains, cfg)
-    report = eval_report(specs, results, gains, cfg, gains_name=args.gains)
-    print(f"gains {args.gains}, horizon {cfg.max_time:g} s, {len(specs)} worlds", file=out)
-    print(eval_table(report), file=out)
+
+def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) -> int:
+    suites = resolve_suites(world_args, data_dir=args.data)
+    gains = load_gains(args.gains)
+    _check_outputs(args.force, args.json, args.plot)
+    if args.csv is not None:
+        check_output_path(args.csv, force=args.force)
+    cfg = _config(args.max_time, record=False)
+    n = sum(len(s.specs) for s in suites)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+
+    report, timing = evaluate(
+        suites,
+        gains,
+        cfg,
+        gains_name=args.gains,
+        chunk=args.chunk,
+        shortest=not args.no_shortest,
+        progress=progress,
+    )
+    print(
+        f"gains {args.gains}, horizon {cfg.max_time:g} s, {n} worlds in {len(suites)} suite(s): "
+        f"{timing['seconds']:.1f} s, {timing['worlds_per_s']:.1f} worlds/s, "
+        f"{timing['world_steps_per_s']:,.0f} world-steps/s",
+        file=out,
+    )
+    if n <= _WORLD_TABLE_LIMIT:
+        print(eval_table(report), file=out)
+        print(file=out)
+    print(suite_table(report), file=out)
     if args.json is not None:
         write_json_atomic(report, args.json, force=args.force)
         print(f"wrote {args.json}", file=out)
+    if args.csv is not None:
+        write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=args.force)
+        print(f"wrote {args.csv}", file=out)
+    if args.plot is not None:
+        _plot_sample(suites, report, gains, cfg, args.plot)
+        print(f"wrote {args.plot}", file=out)
     return 0
+
+
+_PLOT_SAMPLE = 12  # worlds drawn by eval --plot
+
+
+def _plot_sample(suites, report, gains: Gains, cfg: SimConfig, path: str) -> None:
+    """Re-run a sample of worlds (failures first) with records and draw them in a grid."""
+    import dataclasses
+
+    from turnpoint_jax.plotting import save_figure, suite_grid_figure
+    from turnpoint_jax.rollout import simulate
+
+    specs = [spec for suite in suites for spec in suite.specs]
+    rows = report["worlds"]
+    order = sorted(range(len(rows)), key=lambda i: (rows[i]["reached"], i))[:_PLOT_SAMPLE]
+    chosen = [specs[i] for i in order]
+    # Worlds of one robot profile share a batch; plot those of the first world's profile.
+    rec_cfg, rec_gains = world_setting(chosen[0], cfg, gains)
+
+    def same_robot(spec: WorldSpec) -> bool:
+        c, g = world_setting(spec, cfg, gains)
+        return c == rec_cfg and float(g.Vmax) == float(rec_gains.Vmax)
+
+    chosen = [s for s in chosen if same_robot(s)]
+    rec_cfg = dataclasses.replace(rec_cfg, record=True)
+    results, records = simulate(pack_worlds(chosen), rec_gains, rec_cfg)
+    outcomes = [
+        outcome({"reached": bool(r), "collided": bool(c)})
+        for r, c in zip(results.reached, results.collided, strict=True)
+    ]
+    save_figure(suite_grid_figure(chosen, records, results, outcomes), path)
 
 
 def cmd_eval(args: argparse.Namespace, out: TextIO) -> int:
@@ -330,7 +419,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return e.code if isinstance(e.code, int) else 0
     try:
         return args.func(args, sys.stdout)
-    except (WorldError, GainsError, CliError) as e:
+    except (WorldError, GainsError, SpecError, CliError) as e:
         return _error(str(e))
     except OSError as e:  # an output that exists (use --force), a missing folder, a failed write
         return _error(_os_message(e))

@@ -48,7 +48,7 @@ def robot_profile(spec: WorldSpec) -> dict[str, float] | None:
     raise ValueError(f"{spec.source}: meta.robot_profile: unknown profile {name!r}")
 
 
-def _setting(spec: WorldSpec, cfg: SimConfig, gains: Gains) -> tuple[SimConfig, Gains]:
+def world_setting(spec: WorldSpec, cfg: SimConfig, gains: Gains) -> tuple[SimConfig, Gains]:
     """The configuration and gains one world runs with (its robot profile and time limit applied)."""
     profile = robot_profile(spec)
     if profile is not None:
@@ -115,8 +115,8 @@ def evaluate(
     chunk: int = DEFAULT_CHUNK,
     shortest: bool = True,
     progress: bool = False,
-) -> dict[str, Any]:
-    """Evaluate every world of every suite; the eval report with per-suite statistics.
+) -> tuple[dict[str, Any], dict[str, float | None]]:
+    """Evaluate every world of every suite; the eval report with per-suite statistics, and timings.
 
     Args:
       suites: labelled groups of worlds.
@@ -128,13 +128,14 @@ def evaluate(
       progress: show a progress bar on stderr.
 
     Returns:
-      ``{"gains", "config", "summary", "suites": {label: statistics}, "worlds": [rows]}``; ``summary``
-      and each row keep the core eval schema.
+      (report, timing): ``{"gains", "config", "summary", "suites": {label: statistics}, "worlds": [rows]}``,
+      where ``summary`` and each row keep the core eval schema and nothing depends on the machine's speed;
+      and ``{"seconds", "worlds_per_s", "world_steps_per_s"}`` of this run (compilation included).
     """
     entries = [(suite.label, spec) for suite in suites for spec in suite.specs]
     settings: dict[tuple, list[int]] = {}
     for i, (_, spec) in enumerate(entries):
-        c, g = _setting(spec, cfg, gains)
+        c, g = world_setting(spec, cfg, gains)
         settings.setdefault((c, float(g.Vmax)), []).append(i)
 
     pool = ThreadPoolExecutor(max_workers=1) if shortest else None
@@ -161,21 +162,22 @@ def evaluate(
 
     rows = []
     for i, (label, spec) in enumerate(entries):
-        c, g = _setting(spec, cfg, gains)
+        c, g = world_setting(spec, cfg, gains)
         length = futures[i].result() if i in futures else None
         rows.append(world_row(spec, results[i], vmax=float(g.Vmax), shortest=length, suite=label))
     if pool is not None:
         pool.shutdown()
     labels = list(dict.fromkeys(label for label, _ in entries))
-    return {
+    report = {
         "gains": gains_to_dict(gains),
         "config": config_dict(cfg, gains_name),
         "summary": summary(rows),
         "suites": {label: suite_statistics([r for r in rows if r["suite"] == label]) for label in labels},
-        "timing": {
-            "seconds": round(elapsed, 3),
-            "worlds_per_s": round(len(entries) / elapsed, 2) if elapsed > 0 else None,
-            "world_steps_per_s": round(total_steps / elapsed, 1) if elapsed > 0 else None,
-        },
         "worlds": rows,
     }
+    timing = {
+        "seconds": round(elapsed, 3),
+        "worlds_per_s": round(len(entries) / elapsed, 2) if elapsed > 0 else None,
+        "world_steps_per_s": round(total_steps / elapsed, 1) if elapsed > 0 else None,
+    }
+    return report, timing

@@ -128,13 +128,18 @@ def world_row(
       spec: the world.
       result: its outcome.
       vmax: [m/s] the robot's top speed, for the speed and time ratios.
-      shortest: [m] the true shortest path for the robot's disc (None: unknown; inf: unreachable).
+      shortest: [m] the true shortest path for the robot's disc to the goal (None: unknown; inf:
+        unreachable). ``path_ratio`` and ``time_ratio`` compare with it less the goal radius.
       suite: the label of the suite the world came from.
     """
     reached = bool(result.reached)
     time = float(result.time_to_goal)
     path = float(result.path_length)
-    known = shortest is not None and math.isfinite(shortest) and shortest > 0.0
+    # The rollout ends on entering the goal disc, so its path is compared with the shortest path to the
+    # disc's edge: the shortest path to the goal less the goal radius (exact when the shortest path enters
+    # the disc along a straight piece, as it does unless an obstacle is within radius + goal radius of it).
+    to_disc = None if shortest is None else shortest - spec.goal_radius
+    known = to_disc is not None and math.isfinite(to_disc) and to_disc > 0.0
     row: dict[str, Any] = {"name": spec.name}
     if suite is not None:
         row["suite"] = suite
@@ -156,9 +161,9 @@ def world_row(
         row["speed_ratio"] = _num(float(result.mean_speed) / vmax)
     if shortest is not None:
         row["shortest_path_m"] = _num(shortest) if known else None
-        row["path_ratio"] = _num(path / shortest) if known and reached else None
+        row["path_ratio"] = _num(path / to_disc) if known and reached else None
         if vmax is not None:
-            row["time_ratio"] = _num(time / (shortest / vmax)) if known and reached else None
+            row["time_ratio"] = _num(time / (to_disc / vmax)) if known and reached else None
     if "barn_path_length_m" in spec.meta:
         from turnpoint_jax.barn import barn_score
 
@@ -222,6 +227,8 @@ def run_report(
     cfg: SimConfig,
     *,
     gains_name: str | None = None,
+    shortest: float | None = None,
+    suite: str | None = None,
 ) -> dict[str, Any]:
     """The run JSON report: the world's summary row, mode counts, trajectory and turning points."""
     r = single_result(result)
@@ -232,7 +239,7 @@ def run_report(
         "world": {"name": spec.name, "source": spec.source},
         "gains": gains_to_dict(gains),
         "config": config_dict(cfg, gains_name),
-        "summary": world_row(spec, r),
+        "summary": world_row(spec, r, vmax=float(gains.Vmax), shortest=shortest, suite=suite),
         "mode_steps": {
             "straight": int(counts[MODE_STRAIGHT]),
             "turning": int(counts[MODE_TURNING]),
@@ -412,3 +419,67 @@ def eval_table(report: Mapping[str, Any]) -> str:
     lines.insert(len(lines) - 1, lines[1])
     lines.append(TOTALS_NOTE)
     return "\n".join(lines)
+
+
+SUITE_HEADERS = (
+    "suite",
+    "worlds",
+    "success",
+    "collision",
+    "timeout",
+    "path / shortest",
+    "time / (shortest/Vmax)",
+    "speed / Vmax",
+    "BARN score",
+)
+
+
+def _median(stats: Mapping[str, Any], key: str) -> Any:
+    block = stats.get(key)
+    return None if not block or block.get("median") is None else block["median"]
+
+
+def _rate(stats: Mapping[str, Any], key: str) -> str:
+    block = stats[key]
+    if block["rate"] is None:
+        return "-"
+    lo, hi = block["ci95"]
+    return f"{block['rate']:.3f} [{lo:.2f}, {hi:.2f}]"
+
+
+def suite_table(report: Mapping[str, Any]) -> str:
+    """One row per suite: rates with 95% intervals, median ratios (reached worlds), mean BARN score."""
+    rows = []
+    for label, st in report["suites"].items():
+        barn = st.get("barn_score")
+        rows.append(
+            [
+                label,
+                st["n"],
+                _rate(st, "success"),
+                _rate(st, "collision"),
+                _rate(st, "timeout"),
+                _median(st, "path_ratio"),
+                _median(st, "time_ratio"),
+                _median(st, "speed_ratio"),
+                None if not barn or barn.get("mean") is None else barn["mean"],
+            ]
+        )
+    table = format_table(rows, SUITE_HEADERS, digits=(0, 0, 0, 0, 0, 3, 3, 3, 4))
+    return (
+        table + "\nrates: fraction [95% bootstrap interval]; ratios: medians over reached worlds (speed: all)"
+    )
+
+
+def worlds_csv(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Per-world rows as CSV text: the union of their keys, in first-seen order; empty cells for None."""
+    import csv
+    import io
+
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: "" if r.get(k) is None else r[k] for k in columns})
+    return buf.getvalue()

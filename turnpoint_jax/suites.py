@@ -101,7 +101,9 @@ def resolve_suite(arg: str, *, data_dir: str | os.PathLike | None = None) -> Sui
     elif _is_generator_spec(arg):
         from turnpoint_jax.generators import worlds_from_spec
 
-        specs = worlds_from_spec(arg)
+        # Generated worlds are valid by construction (tests check them against the validator), and
+        # validating thousands of them would cost more than generating them.
+        specs = worlds_from_spec(arg, validate=False)
     else:
         specs = expand_world_args([arg])
     return Suite(label=arg, specs=tuple(specs))
