@@ -16,7 +16,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from turnpoint_jax.geometry import cross, safe_norm
-from turnpoint_jax.masked import last_index, next_index, pack_indices, running_max
+from turnpoint_jax.masked import last_index, next_index, pack_indices, running_argmax
 from turnpoint_jax.types import Corners, Scan, SimConfig
 
 _DIST_SCALE = 32.0  # [m] chord distances are below twice the 8 m range; larger ones clip
@@ -55,31 +55,39 @@ def _chord_distance(p: Array, a: Array, b: Array) -> Array:
 def corner_mask(scan: Scan, groups: Groups, cfg: SimConfig) -> Array:
     """(K,) bool: beams whose points are corners (group ends and iterative end-point fit splits)."""
     k = scan.hit.shape[0]
+    idx = jnp.arange(k, dtype=jnp.int32)
     levels = (2**31 - 1) // (k + 2) - 1  # distance levels per piece that keep the key in int32
+    corner0 = groups.start | groups.end
+    # The piece of a point is bounded by the last corner at or before it and the first at or after it. A
+    # round splits a piece at one point m, which then bounds the points of the piece on either side, so
+    # these two indices are updated in place and need no search after the first round.
+    prev0 = last_index(corner0)
+    next0 = next_index(corner0)
 
-    def split_round(corner, _):
-        prev_c = last_index(corner)
-        next_c = next_index(corner)
+    def split_round(carry, _):
+        corner, prev_c, next_c = carry
         inside = scan.hit & ~corner & (prev_c >= 0) & (next_c < k)
         pa = scan.points[jnp.clip(prev_c, 0, k - 1)]
         pb = scan.points[jnp.clip(next_c, 0, k - 1)]
-        dist = jnp.where(inside, _chord_distance(scan.points, pa, pb), 0.0)
-        # Farthest point of each piece without a scatter: an integer key that orders pieces first and
-        # distances (quantised to a few micrometres) second, so a running max restarts at every piece;
-        # the key at a piece's last point is the piece's maximum.
-        piece = jnp.cumsum(corner.astype(jnp.int32))
-        quant = jnp.clip(dist / _DIST_SCALE, 0.0, 1.0) * levels
-        key = piece * (levels + 1) + quant.astype(jnp.int32)
-        running = running_max(key)
-        piece_max = running[jnp.clip(next_c - 1, 0, k - 1)]
-        is_max = inside & (key == piece_max) & (dist > cfg.split_threshold)
-        # Ties split at the first farthest point of the piece.
-        seen = jnp.cumsum(is_max.astype(jnp.int32))
-        first = is_max & (seen - seen[jnp.clip(prev_c, 0, k - 1)] == 1)
-        return corner | first, None
+        dist = _chord_distance(scan.points, pa, pb)
+        candidate = inside & (dist > cfg.split_threshold)
+        # Farthest point of each piece without a scatter: an integer key that orders pieces first (the
+        # piece's first corner) and distances (quantised to a few micrometres) second, so a running max
+        # restarts at every piece; the running max at a piece's last point is the piece's maximum, first
+        # reached at its first farthest point (ties split there). Points within the threshold count as
+        # distance 0: they cannot be the split, and they do not change which candidate is farthest.
+        quant = jnp.clip(jnp.where(candidate, dist, 0.0) / _DIST_SCALE, 0.0, 1.0) * levels
+        key = (prev_c + 1) * (levels + 1) + quant.astype(jnp.int32)
+        _, first_max = running_argmax(key)
+        last = jnp.clip(next_c - 1, 0, k - 1)  # last point of the piece
+        split = first_max[last]  # (K,) split point of each point's piece
+        splits = inside & candidate[split]
+        corner = corner | (splits & (split == idx))
+        prev_c = jnp.where(splits & (split < idx), split, prev_c)
+        next_c = jnp.where(splits & (split > idx), split, next_c)
+        return (corner, prev_c, next_c), None
 
-    corner0 = groups.start | groups.end
-    corner, _ = jax.lax.scan(split_round, corner0, None, length=cfg.split_iterations)
+    (corner, _, _), _ = jax.lax.scan(split_round, (corner0, prev0, next0), None, length=cfg.split_iterations)
     return corner
 
 

@@ -2,22 +2,37 @@
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
-
-def cross(a: Array, b: Array) -> Array:
-    """z component of a x b for (..., 2) vectors."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+# Vectors are (..., 2) arrays, or with ``axis=0`` (2, ...) arrays: x and y as two contiguous rows, the layout
+# that keeps a fused loop over many points vectorised (an (n, 2) array interleaves x and y).
 
 
-def dot(a: Array, b: Array) -> Array:
-    return jnp.sum(a * b, axis=-1)
+def _xy(v: Array, axis: int) -> tuple[Array, Array]:
+    return jax.lax.index_in_dim(v, 0, axis, keepdims=False), jax.lax.index_in_dim(v, 1, axis, keepdims=False)
 
 
-def safe_norm(v: Array, eps: float = 1e-12) -> Array:
-    """Euclidean norm over the last axis whose gradient is 0, not NaN, at v = 0 (double where)."""
-    sq = jnp.sum(v * v, axis=-1)
+def cross(a: Array, b: Array, axis: int = -1) -> Array:
+    """z component of a x b for 2-vectors."""
+    (ax, ay), (bx, by) = _xy(a, axis), _xy(b, axis)
+    return ax * by - ay * bx
+
+
+def dot(a: Array, b: Array, axis: int = -1) -> Array:
+    """a . b for 2-vectors.
+
+    Written out by component, like ``cross``: XLA:CPU fuses this into its consumers, whereas a sum over a
+    length-2 axis is a separate reduction kernel with its operand materialised.
+    """
+    (ax, ay), (bx, by) = _xy(a, axis), _xy(b, axis)
+    return ax * bx + ay * by
+
+
+def safe_norm(v: Array, eps: float = 1e-12, axis: int = -1) -> Array:
+    """Euclidean norm of 2-vectors whose gradient is 0, not NaN, at v = 0 (double where)."""
+    sq = dot(v, v, axis)
     nonzero = sq > eps
     return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
 
@@ -33,12 +48,12 @@ def wrap_angle(a: Array) -> Array:
     return jnp.pi - jnp.mod(jnp.pi - a, 2.0 * jnp.pi)
 
 
-def point_segment_distance(p: Array, a: Array, b: Array) -> Array:
-    """Distance from points p to segments [a, b]; all (..., 2), broadcast together."""
+def point_segment_distance(p: Array, a: Array, b: Array, axis: int = -1) -> Array:
+    """Distance from points p to segments [a, b], 2-vectors broadcast together."""
     ab = b - a
-    len2 = dot(ab, ab)
-    t = jnp.clip(dot(p - a, ab) / jnp.where(len2 > 0.0, len2, 1.0), 0.0, 1.0)
-    return safe_norm(p - (a + t[..., None] * ab))
+    len2 = dot(ab, ab, axis)
+    t = jnp.clip(dot(p - a, ab, axis) / jnp.where(len2 > 0.0, len2, 1.0), 0.0, 1.0)
+    return safe_norm(p - (a + jnp.expand_dims(t, axis) * ab), axis=axis)
 
 
 def rotation(theta: Array) -> Array:

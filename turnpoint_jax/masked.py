@@ -1,7 +1,10 @@
 """Fixed-shape building blocks over masked 1-D arrays (running extrema, packing), fast under vmap.
 
-``jax.lax.cummax`` lowers to a windowed reduction that costs O(n^2) on CPU; a parallel prefix
-(``associative_scan``) costs O(n log n) and vmaps into wide vector operations.
+Running extrema are sequential ``lax.scan`` loops over the array: under vmap each step is one vector
+operation across the batch (the batch axis is the scan's minor axis), the work is O(n), and the input is
+read once. ``jax.lax.cummax`` lowers to a windowed reduction that costs O(n^2) on CPU, and a parallel
+prefix (``associative_scan``) does O(n log n) work in strided slices along the array and has XLA recompute
+its input expression in every level.
 """
 
 from __future__ import annotations
@@ -11,14 +14,37 @@ import jax.numpy as jnp
 from jax import Array
 
 
+def _running(op, x: Array, reverse: bool = False) -> Array:
+    def step(acc, xi):
+        acc = op(acc, xi)
+        return acc, acc
+
+    first = x[-1] if reverse else x[0]
+    return jax.lax.scan(step, first, x, reverse=reverse)[1]
+
+
 def running_max(x: Array) -> Array:
-    """Inclusive prefix maximum along the last axis."""
-    return jax.lax.associative_scan(jnp.maximum, x, axis=x.ndim - 1)
+    """Inclusive prefix maximum of a 1-D array."""
+    return _running(jnp.maximum, x)
 
 
 def running_min_reverse(x: Array) -> Array:
-    """Inclusive suffix minimum along the last axis (the minimum of x[i:])."""
-    return jax.lax.associative_scan(jnp.minimum, x, axis=x.ndim - 1, reverse=True)
+    """Inclusive suffix minimum of a 1-D array (the minimum of x[i:])."""
+    return _running(jnp.minimum, x, reverse=True)
+
+
+def running_argmax(x: Array) -> tuple[Array, Array]:
+    """Inclusive prefix maximum of a 1-D array and the index where it is first reached."""
+
+    def step(acc, xi_i):
+        best, arg = acc
+        xi, i = xi_i
+        better = xi > best
+        acc = (jnp.where(better, xi, best), jnp.where(better, i, arg))
+        return acc, acc
+
+    idx = jnp.arange(x.shape[0], dtype=jnp.int32)
+    return jax.lax.scan(step, (x[0], idx[0]), (x, idx))[1]
 
 
 def last_index(mask: Array) -> Array:

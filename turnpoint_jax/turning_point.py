@@ -112,21 +112,14 @@ def _edge_point(scan: Scan, beam: int, cfg: SimConfig) -> Array:
 
 
 class CornerDistances(NamedTuple):
-    """Distances between the corners of one scan, shared by every B1 test of a step."""
+    """Corner structure shared by every B1 test of a step."""
 
-    pair: Array  # (M, M) [m] corner to corner
-    to_edge: Array  # (M, M-1) [m] corner to the segment joining corners j and j+1
     linked: Array  # (M-1,) bool, corners j and j+1 are consecutive corners of one group
 
 
 def corner_distances(corners: Corners) -> CornerDistances:
-    p = corners.points
     linked = corners.valid[:-1] & corners.valid[1:] & (corners.group[:-1] == corners.group[1:])
-    return CornerDistances(
-        pair=safe_norm(p[:, None, :] - p[None, :, :]),
-        to_edge=point_segment_distance(p[:, None, :], p[None, :-1], p[None, 1:]),
-        linked=linked,
-    )
+    return CornerDistances(linked=linked)
 
 
 def passage_too_narrow(
@@ -144,20 +137,66 @@ def passage_too_narrow(
     |p_c p_tt| plus a diameter (9.2), are compared point to point and point to the segment joining
     two consecutive corners of one group on the other side.
     """
+    return passages_too_narrow(pose, target[None], target_beam[None], side[None], corners, dists, cfg)[0]
+
+
+def passages_too_narrow(
+    pose: Array,
+    targets: Array,
+    target_beams: Array,
+    sides: Array,
+    corners: Corners,
+    dists: CornerDistances,
+    cfg: SimConfig,
+) -> Array:
+    """(T,) ``passage_too_narrow`` for T candidates (targets (T, 2), target_beams and sides (T,)) at once.
+
+    The smallest distance across a line is below the diameter when any distance across it is. Distances
+    are taken one partner corner j at a time, in a loop that computes the distances to corner j and to
+    segment j once, in one fused kernel with no (M, M) block, and tests them for every candidate at once:
+    the sides of the corners are held as bit sets over the candidates (bit t: candidate t's line).
+    """
     diameter = 2.0 * cfg.radius
-    line = target - pose[:2]
-    rel = corners.points - pose[:2]
-    near = corners.valid & (safe_norm(rel) < safe_norm(line) + diameter)
-    left = jnp.where(corners.beam == target_beam, side > 0, cross(line, rel) >= 0.0)
-    a_left = near & left
-    a_right = near & ~left
-    across = a_left[:, None] & a_right[None, :]
-    point_point = jnp.min(jnp.where(across, dists.pair, jnp.inf))
-    seg_left = dists.linked & a_left[:-1] & a_left[1:]
-    seg_right = dists.linked & a_right[:-1] & a_right[1:]
-    facing = (a_left[:, None] & seg_right[None, :]) | (a_right[:, None] & seg_left[None, :])
-    point_segment = jnp.min(jnp.where(facing, dists.to_edge, jnp.inf))
-    return jnp.minimum(point_point, point_segment) < diameter
+    p = corners.points
+    m = p.shape[0]
+    num = targets.shape[0]
+    assert num < 32, "one bit per candidate in an int32"
+
+    def sides_of(target, target_beam, side):
+        line = target - pose[:2]
+        rel = p - pose[:2]
+        near = corners.valid & (safe_norm(rel) < safe_norm(line) + diameter)
+        left = jnp.where(corners.beam == target_beam, side > 0, cross(line, rel) >= 0.0)
+        return near & left, near & ~left
+
+    a_left, a_right = jax.vmap(sides_of)(targets, target_beams, sides)  # (T, M)
+    # Segment j joins corners j and j+1 (none after the last corner).
+    no_segment = jnp.zeros_like(a_left[:, :1])
+    seg_left = jnp.concatenate([dists.linked & a_left[:, :-1] & a_left[:, 1:], no_segment], axis=1)
+    seg_right = jnp.concatenate([dists.linked & a_right[:, :-1] & a_right[:, 1:], no_segment], axis=1)
+    bit = jnp.left_shift(1, jnp.arange(num, dtype=jnp.int32))[:, None]  # (T, 1)
+
+    def bits(mask: Array) -> Array:  # (T, M) bool -> (M,) int32, bit t from row t
+        return jnp.sum(jnp.where(mask, bit, 0), axis=0)
+
+    left, right, left_edge, right_edge = bits(a_left), bits(a_right), bits(seg_left), bits(seg_right)
+    x, y = p[:, 0], p[:, 1]  # x and y rows: the layout that keeps the loop's kernel vectorised
+    x_next, y_next = jnp.append(x[1:], x[-1]), jnp.append(y[1:], y[-1])
+
+    def partner(j, narrow):
+        # Corner j to every corner on the other side, segment j to every corner facing it.
+        pt = jnp.stack([x, y])
+        pj = jnp.stack([x[j], y[j]])[:, None]
+        pj_next = jnp.stack([x_next[j], y_next[j]])[:, None]
+        close_pair = safe_norm(pt - pj, axis=0) < diameter  # (M,)
+        close_edge = point_segment_distance(pt, pj, pj_next, axis=0) < diameter  # (M,)
+        across = left & right[j]  # corner i on the left, corner j on the right
+        facing = (left & right_edge[j]) | (right & left_edge[j])
+        return narrow | jnp.where(close_pair, across, 0) | jnp.where(close_edge, facing, 0)
+
+    narrow = jax.lax.fori_loop(0, m, partner, jnp.zeros((m,), jnp.int32))
+    narrow = jax.lax.reduce(narrow, jnp.int32(0), jax.lax.bitwise_or, (0,))
+    return (narrow & bit[:, 0]) != 0
 
 
 def drc_tangent(pose: Array, centre: Array, side: Array, radius: Array) -> tuple[Array, Array]:
@@ -261,18 +300,20 @@ def search(
     alive0 = cand.valid & (cand.width > 2.0 * cfg.radius)
     dists = corner_distances(corners)
 
-    def try_segment(_, carry):
-        alive, found, pick = carry
+    # A2-B1: candidates are tried in detour order, each failed test dropping its free segment, so the tried
+    # candidates are the best of each free segment in turn whatever the tests say: pick them first, then
+    # test them side by side and take the first that passes.
+    def next_try(alive, _):
         i = jnp.argmin(jnp.where(alive, detour, _NEVER))
-        live = jnp.any(alive) & ~found
-        narrow = passage_too_narrow(pose, cand.points[i], cand.beam[i], cand.side[i], corners, dists, cfg)
-        accept = live & ~narrow
-        alive = jnp.where(live & narrow, alive & (cand.gap != cand.gap[i]), alive)
-        return alive, found | accept, jnp.where(accept, i, pick)
+        return alive & (cand.gap != cand.gap[i]), (i, jnp.any(alive))
 
-    _, found, pick = jax.lax.fori_loop(
-        0, cfg.max_segment_tries, try_segment, (alive0, jnp.array(False), jnp.array(0))
+    _, (tries, live) = jax.lax.scan(next_try, alive0, None, length=cfg.max_segment_tries)
+    narrow = passages_too_narrow(
+        pose, cand.points[tries], cand.beam[tries], cand.side[tries], corners, dists, cfg
     )
+    accept = live & ~narrow
+    found = jnp.any(accept)
+    pick = jnp.where(found, tries[jnp.argmax(accept)], 0)
     point, _, side = path_test(pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg)
 
     # Local minimum: the extreme returned points, on the remembered side once one is chosen.
