@@ -389,7 +389,7 @@ def test_no_command_runs_the_demo_eval(argv, monkeypatch):
     monkeypatch.setattr(cli, "_evaluate", fake_evaluate)
     code, _, err = call(argv)
     assert code == 0, err
-    assert seen["worlds"] == ("builtin:paper", "builtin:utrap", "builtin:gaps")
+    assert seen["worlds"] == ("builtin:paper", "builtin:utrap", "builtin:gaps", "builtin:rooms")
     assert seen["gains"] == ("paper" if argv[:1] == ["--gains"] else DEFAULT_GAINS)
 
 

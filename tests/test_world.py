@@ -482,7 +482,7 @@ def test_expand_world_args_errors(tmp_path):
 
 def test_builtin_suites():
     suites = list_builtin_suites()
-    assert {"paper", "utrap", "gaps"} <= set(suites)
+    assert {"paper", "utrap", "gaps", "rooms"} <= set(suites)
     assert builtin_suite_dir("paper").is_dir()
     for name in ["paper", "utrap", "gaps"]:
         assert len(list(builtin_suite_dir(name).glob("*.json"))) == 4

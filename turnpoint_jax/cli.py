@@ -56,7 +56,7 @@ from turnpoint_jax.world import (
 )
 
 PROG = "turnpoint"
-DEMO_WORLDS = ("builtin:paper", "builtin:utrap", "builtin:gaps")
+DEMO_WORLDS = ("builtin:paper", "builtin:utrap", "builtin:gaps", "builtin:rooms")
 
 
 class CliError(Exception):
@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG,
         description="Turning-point robot navigation (Hong & Park 2011) in JAX. "
-        "With no command, runs the demo (eval of the shipped paper, utrap and gaps suites).",
+        "With no command, runs the demo (eval of the shipped paper, utrap, gaps and rooms suites).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
