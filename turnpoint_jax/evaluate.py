@@ -1,8 +1,8 @@
 """Evaluation of many worlds: fixed-size chunks, robot profiles, shortest paths, per-suite statistics.
 
-Worlds are run in chunks of ``chunk`` worlds packed to one capacity, so memory stays bounded however many
-worlds there are and every chunk reuses one compiled program (the last chunk is padded with copies of its
-first world, whose results are dropped). Worlds that carry a robot profile or a time limit in their
+Worlds stream through a batch of ``chunk`` slots packed to one capacity, so memory stays bounded however
+many worlds there are, one compiled program serves them all, and a finished rollout's slot goes straight
+to the next world. Worlds that carry a robot profile or a time limit in their
 ``meta`` (BARN) run with that profile's radius, top speed and horizon.
 """
 
@@ -15,13 +15,16 @@ from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.metrics import suite_statistics
 from turnpoint_jax.results import config_dict, summary, unbatch, world_row
-from turnpoint_jax.rollout import simulate
-from turnpoint_jax.types import Gains, Result, SimConfig
+from turnpoint_jax.rollout import advance, init_states
+from turnpoint_jax.rollout import results as batch_results
+from turnpoint_jax.types import Gains, Result, SimConfig, SimState, World
 from turnpoint_jax.world import WorldSpec, pack_worlds
 
 DEFAULT_CHUNK = 256  # worlds per simulate call
@@ -90,20 +93,59 @@ class _Progress:
 
 
 def run_worlds(specs: Sequence[WorldSpec], gains: Gains, cfg: SimConfig, *, chunk: int = DEFAULT_CHUNK):
-    """Simulate worlds that share one configuration, in chunks; yields (index, unbatched Result) per chunk."""
+    """Stream worlds that share one configuration through a batch of ``chunk`` slots.
+
+    The batch runs ``cfg.chunk_steps`` steps at a time; each finished rollout hands its slot to the next
+    world, so a long rollout does not hold up the others and nobody pays for the whole horizon. A
+    world's rollout is the same in any slot and beside any neighbours (steps are elementwise, finished
+    states frozen). Yields lists of (index into ``specs``, unbatched ``Result``) as rollouts finish.
+    """
     specs = list(specs)
     if not specs:
         return
     seg_cap = _round_up(max(len(s.segments()) for s in specs))
     circ_cap = _round_up(max(len(s.circles) for s in specs))
     size = min(chunk, len(specs))
-    for lo in range(0, len(specs), size):
-        part = specs[lo : lo + size]
-        padded = part + [part[0]] * (size - len(part))
-        worlds = pack_worlds(padded, segment_capacity=seg_cap, circle_capacity=circ_cap)
-        result, _ = simulate(worlds, gains, cfg)
-        result = type(result)(*(np.asarray(a) for a in result))
-        yield [(lo + i, unbatch(result, i)) for i in range(len(part))]
+    keys = jnp.broadcast_to(jax.random.PRNGKey(0), (size, 2))  # one key, as simulate's default (no noise)
+
+    def pack(indices) -> World:
+        worlds = pack_worlds([specs[i] for i in indices], segment_capacity=seg_cap, circle_capacity=circ_cap)
+        return jax.tree.map(np.array, worlds)
+
+    slot_world = list(range(size))  # the world in each slot (-1: idle, after the queue ran out)
+    upcoming = iter(range(size, len(specs)))
+    host_worlds = pack(slot_world)  # numpy copy, rows replaced as slots are refilled
+    worlds = jax.tree.map(jnp.asarray, host_worlds)
+    states = init_states(worlds, keys)
+    while any(i >= 0 for i in slot_world):
+        states = advance(states, worlds, gains, cfg=cfg)
+        done = np.asarray(states.done)
+        finished = [s for s, i in enumerate(slot_world) if i >= 0 and done[s]]
+        if not finished:
+            continue
+        out = jax.tree.map(np.asarray, batch_results(states))
+        yield [(slot_world[s], unbatch(out, s)) for s in finished]
+        refill = []
+        for s in finished:
+            slot_world[s] = next(upcoming, -1)
+            if slot_world[s] >= 0:
+                refill.append(s)
+        if refill:
+            new = pack([slot_world[s] for s in refill])
+            for host, fresh in zip(host_worlds, new, strict=True):
+                host[refill] = fresh
+            worlds = jax.tree.map(jnp.asarray, host_worlds)
+            mask = np.zeros(size, bool)
+            mask[refill] = True
+            states = _restart(jnp.asarray(mask), init_states(worlds, keys), states)
+
+
+@jax.jit
+def _restart(mask, fresh: SimState, states: SimState) -> SimState:
+    """Fresh states in the slots of ``mask``, the running ones elsewhere (fixed shapes: one compile)."""
+    return jax.tree.map(
+        lambda f, s: jnp.where(mask.reshape((-1,) + (1,) * (s.ndim - 1)), f, s), fresh, states
+    )
 
 
 def evaluate(

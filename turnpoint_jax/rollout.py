@@ -203,6 +203,25 @@ def _rollout_early_exit(worlds: World, gains: Gains, cfg: SimConfig, keys: Array
     return jax.vmap(result)(state)
 
 
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) -> SimState:
+    """``cfg.chunk_steps`` steps of a batch of rollouts (one set of gains); finished ones stay frozen.
+
+    With ``init_states`` and ``results`` this lets a caller stream worlds through a fixed batch: run a
+    chunk, collect the finished rollouts, put new worlds in their slots, and run on (``evaluate`` does).
+    """
+    TRACE_COUNT[cfg] += 1
+    batched_step = jax.vmap(lambda s, w: step(s, w, gains, cfg)[0])
+    states, _ = jax.lax.scan(
+        lambda s, _: (batched_step(s, worlds), None), states, None, length=cfg.chunk_steps
+    )
+    return states
+
+
+init_states = jax.jit(jax.vmap(init_state))
+results = jax.jit(jax.vmap(result))
+
+
 @functools.partial(jax.jit, static_argnames=("cfg", "gains_batched"))
 def _simulate(worlds, gains, keys, *, cfg, gains_batched):
     TRACE_COUNT[cfg] += 1
