@@ -148,6 +148,26 @@ def _restart(mask, fresh: SimState, states: SimState) -> SimState:
     )
 
 
+_PROCESS_POOL_WORLDS = 256  # from this many worlds, shortest paths run in worker processes
+
+
+def _shortest_path_pool(n: int):
+    """Workers for the shortest paths (host numpy work that runs beside the JAX rollouts).
+
+    Few worlds: one thread. Many: a process per core (started by spawn, which is safe beside JAX's
+    threads), so the searches neither wait for the GIL nor for each other once the rollouts are done.
+    """
+    if n < _PROCESS_POOL_WORLDS:
+        return ThreadPoolExecutor(max_workers=1)
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(
+        max_workers=os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")
+    )
+
+
 def evaluate(
     suites: Sequence[Suite],
     gains: Gains,
@@ -180,7 +200,7 @@ def evaluate(
         c, g = world_setting(spec, cfg, gains)
         settings.setdefault((c, float(g.Vmax)), []).append(i)
 
-    pool = ThreadPoolExecutor(max_workers=1) if shortest else None
+    pool = _shortest_path_pool(len(entries)) if shortest else None
     futures = {}
     if pool is not None:
         from turnpoint_jax.shortest_path import shortest_path_length
