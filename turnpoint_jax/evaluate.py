@@ -1,9 +1,9 @@
-"""Evaluation of many worlds: fixed-size chunks, robot profiles, shortest paths, per-suite statistics.
+"""Evaluation of many worlds: a streaming batch, robot profiles, shortest paths, per-suite statistics.
 
 Worlds stream through a batch of ``chunk`` slots packed to one capacity, so memory stays bounded however
 many worlds there are, one compiled program serves them all, and a finished rollout's slot goes straight
-to the next world. Worlds that carry a robot profile or a time limit in their
-``meta`` (BARN) run with that profile's radius, top speed and horizon.
+to the next world. Worlds that carry a robot profile or a time limit in their ``meta`` (BARN) run with
+that profile's radius, top speed and horizon.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from turnpoint_jax.rollout import results as batch_results
 from turnpoint_jax.types import Gains, Result, SimConfig, SimState, World
 from turnpoint_jax.world import WorldSpec, pack_worlds
 
-DEFAULT_CHUNK = 256  # worlds per simulate call
+DEFAULT_CHUNK = 256  # slots of the streaming batch
 _CAPACITY_STEP = 16  # capacities are rounded up to a multiple of this, to share compiled programs
 
 
@@ -185,8 +185,8 @@ def evaluate(
       gains: the planner's gains (a world's robot profile may replace Vmax).
       cfg: the base configuration (a world's profile may replace radius and horizon).
       gains_name: preset name or file the gains came from, for the report.
-      chunk: worlds per simulate call.
-      shortest: compute each world's true shortest path (on a worker thread, while JAX runs).
+      chunk: slots of the streaming batch (worlds run side by side).
+      shortest: compute each world's true shortest path (in worker threads or processes, beside JAX).
       progress: show a progress bar on stderr.
 
     Returns:
