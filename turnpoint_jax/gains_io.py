@@ -17,13 +17,13 @@ import json
 import math
 import numbers
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from turnpoint_jax.files import DuplicateKeyError, atomic_write_text, reject_duplicate_keys
 from turnpoint_jax.types import Gains
 
 #: Preset names and the gains they stand for (METHOD.md 9.1 explains the three readings of Table 1).
@@ -123,21 +123,6 @@ def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
     return Gains.from_dict(values)
 
 
-def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict:
-    d: dict = {}
-    for key, value in pairs:
-        if key in d:
-            raise _DuplicateKeyError(key)
-        d[key] = value
-    return d
-
-
-class _DuplicateKeyError(Exception):
-    def __init__(self, key: str):
-        super().__init__(key)
-        self.key = key
-
-
 def _reject_constant(name: str) -> float:
     raise ValueError(name)
 
@@ -154,12 +139,12 @@ def load_gains_file(path: str | os.PathLike) -> Gains:
     except (OSError, UnicodeDecodeError) as e:
         raise GainsError(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
     try:
-        data = json.loads(text, object_pairs_hook=_reject_duplicates, parse_constant=_reject_constant)
+        data = json.loads(text, object_pairs_hook=reject_duplicate_keys, parse_constant=_reject_constant)
     except json.JSONDecodeError as e:
         raise GainsError(
             source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
         ) from None
-    except _DuplicateKeyError as e:
+    except DuplicateKeyError as e:
         raise GainsError(source, "(json)", f"duplicate key {e.key!r}") from None
     except ValueError as e:  # NaN / Infinity literals
         raise GainsError(source, "(json)", f"{e} is not a JSON number") from None
@@ -214,14 +199,4 @@ def save_gains(gains: Gains, path: str | os.PathLike, *, force: bool = False) ->
         raise FileExistsError(f"{path}: exists (pass force=True to overwrite)")
     values = gains_to_dict(gains)
     gains_from_dict(values, source=str(path))
-    text = json.dumps(values, indent=2, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, json.dumps(values, indent=2, allow_nan=False) + "\n", force=force)

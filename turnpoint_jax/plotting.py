@@ -8,7 +8,6 @@ Okabe-Ito palette (safe for colour-blind readers); the speed colour map is virid
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
 
+from turnpoint_jax.files import atomic_write
 from turnpoint_jax.raycast import raycast
 from turnpoint_jax.results import MODE_NAMES, distinct_turning_points, single_result, trajectory
 from turnpoint_jax.types import MODE_LOCAL_MINIMUM, MODE_TURNING, Gains, Result, SimConfig, StepRecord
@@ -244,18 +244,8 @@ def _cmap_mid() -> tuple:
 
 def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: int = 130) -> None:
     """Save ``fig`` atomically: a temp file with the same suffix in the same folder, then a rename."""
-    path = Path(path)
     fmt = check_plot_path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format=fmt, dpi=dpi)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda f: fig.savefig(f, format=fmt, dpi=dpi), binary=True, force=True)
 
 
 def plot_rollout(

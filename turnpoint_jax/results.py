@@ -18,13 +18,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from turnpoint_jax.files import atomic_write_text
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
@@ -284,19 +284,7 @@ def write_text_atomic(text: str, path: str | os.PathLike, *, force: bool = False
     Raises:
         FileExistsError: ``path`` exists and ``force`` is False.
     """
-    path = Path(path)
-    if path.exists() and not force:
-        raise FileExistsError(f"{path}: exists, use --force to overwrite")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, text, force=force, exists="exists, use --force to overwrite")
 
 
 def write_json_atomic(obj: Any, path: str | os.PathLike, *, force: bool = False) -> None:

@@ -41,7 +41,6 @@ import json
 import math
 import numbers
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +49,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
+from turnpoint_jax.files import DuplicateKeyError, atomic_write_text, reject_duplicate_keys
 from turnpoint_jax.types import World
 
 FORMAT_KEYS = (
@@ -439,21 +439,6 @@ def world_from_dict(d: Any, source: str = "<dict>") -> WorldSpec:
 # Files.
 
 
-def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict:
-    d: dict = {}
-    for key, value in pairs:
-        if key in d:
-            raise _DuplicateKeyError(key)
-        d[key] = value
-    return d
-
-
-class _DuplicateKeyError(Exception):
-    def __init__(self, key: str):
-        super().__init__(key)
-        self.key = key
-
-
 def load_world(path: str | os.PathLike) -> WorldSpec:
     """Read and validate a world-format-v1 JSON file.
 
@@ -466,12 +451,12 @@ def load_world(path: str | os.PathLike) -> WorldSpec:
     except (OSError, UnicodeDecodeError) as e:
         raise WorldError(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
     try:
-        data = json.loads(text, object_pairs_hook=_reject_duplicates)
+        data = json.loads(text, object_pairs_hook=reject_duplicate_keys)
     except json.JSONDecodeError as e:
         raise WorldError(
             source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
         ) from None
-    except _DuplicateKeyError as e:
+    except DuplicateKeyError as e:
         raise WorldError(source, "(json)", f"duplicate key {e.key!r}") from None
     except RecursionError:
         raise WorldError(source, "(json)", "nested too deeply") from None
@@ -501,20 +486,7 @@ def save_world(spec: WorldSpec, path: str | os.PathLike, *, force: bool = False)
     Raises:
         FileExistsError: ``path`` exists and ``force`` is False.
     """
-    path = Path(path)
-    if path.exists() and not force:
-        raise FileExistsError(f"{path}: exists (pass force=True to overwrite)")
-    text = format_world_json(spec.to_dict())
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(path, format_world_json(spec.to_dict()), force=force)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,64 @@
+"""Writing files without ever leaving a half-written one, and reading JSON strictly."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+
+def atomic_write(
+    path: str | os.PathLike,
+    write: Callable[[IO], None],
+    *,
+    binary: bool = False,
+    force: bool = False,
+    exists: str = "exists (pass force=True to overwrite)",
+) -> None:
+    """Call ``write(file)`` on a temporary file beside ``path``, then rename it onto ``path``.
+
+    A reader sees the old file or the whole new one, never a part; on any failure the temporary file is
+    removed and ``path`` is untouched.
+
+    Raises:
+        FileExistsError: ``path`` exists and ``force`` is False (message: ``"{path}: {exists}"``).
+    """
+    path = Path(path)
+    if path.exists() and not force:
+        raise FileExistsError(f"{path}: {exists}")
+    # A ".tmp" suffix: no glob for the real suffix (a folder of worlds, say) picks up a half-written file.
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, **kwargs: Any) -> None:
+    """``atomic_write`` of a text."""
+    atomic_write(path, lambda f: f.write(text), **kwargs)
+
+
+class DuplicateKeyError(Exception):
+    """A JSON object names one key twice (raised by ``reject_duplicate_keys``)."""
+
+    def __init__(self, key: str):
+        super().__init__(key)
+        self.key = key
+
+
+def reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict:
+    """``json.loads(object_pairs_hook=...)`` that refuses an object with a repeated key."""
+    d: dict = {}
+    for key, value in pairs:
+        if key in d:
+            raise DuplicateKeyError(key)
+        d[key] = value
+    return d
