@@ -62,3 +62,17 @@ def reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict:
             raise DuplicateKeyError(key)
         d[key] = value
     return d
+
+
+class InputError(ValueError):
+    """A problem with an input file: one line ``"<file>: <field>: <problem>"`` (picklable)."""
+
+    def __init__(self, source: str, field_name: str, problem: str):
+        self.source = source
+        self.field = field_name
+        self.problem = problem
+        message = f"{source}: {field_name}: {problem}"
+        super().__init__(message.replace("\r", " ").replace("\n", " "))
+
+    def __reduce__(self):
+        return (type(self), (self.source, self.field, self.problem))

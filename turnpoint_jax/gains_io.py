@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from turnpoint_jax.files import DuplicateKeyError, atomic_write_text, reject_duplicate_keys
+from turnpoint_jax.files import DuplicateKeyError, InputError, atomic_write_text, reject_duplicate_keys
 from turnpoint_jax.types import Gains
 
 #: Preset names and the gains they stand for (METHOD.md 9.1 explains the three readings of Table 1).
@@ -62,18 +62,8 @@ _POSITIVE = ("k1", "k2", "k3", "k4", "Vmax", "RD")  # must be > 0
 _NON_NEGATIVE = ("Ki", "Ka", "Kg", "Kd", "Ktp", "Kdc")  # velocity-field coefficients, >= 0
 
 
-class GainsError(ValueError):
+class GainsError(InputError):
     """Invalid gains; the message is one line ``"<file>: <field>: <problem>"``."""
-
-    def __init__(self, source: str, field_name: str, problem: str):
-        self.source = source
-        self.field = field_name
-        self.problem = problem
-        message = f"{source}: {field_name}: {problem}"
-        super().__init__(message.replace("\r", " ").replace("\n", " "))
-
-    def __reduce__(self):
-        return (type(self), (self.source, self.field, self.problem))
 
 
 def _type_name(value: Any) -> str:

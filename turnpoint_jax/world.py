@@ -49,7 +49,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from turnpoint_jax.files import DuplicateKeyError, atomic_write_text, reject_duplicate_keys
+from turnpoint_jax.files import DuplicateKeyError, InputError, atomic_write_text, reject_duplicate_keys
 from turnpoint_jax.types import World
 
 FORMAT_KEYS = (
@@ -76,18 +76,8 @@ PAD_CIRCLE = (1.0e4, 1.0e4, 1.0)  # [m] x, y, radius
 BUILTIN_PREFIX = "builtin:"
 
 
-class WorldError(ValueError):
+class WorldError(InputError):
     """An invalid world; the message is one line ``"<file>: <field>: <problem>"``."""
-
-    def __init__(self, source: str, field_name: str, problem: str):
-        self.source = source
-        self.field = field_name
-        self.problem = problem
-        message = f"{source}: {field_name}: {problem}"
-        super().__init__(message.replace("\r", " ").replace("\n", " "))
-
-    def __reduce__(self):
-        return (type(self), (self.source, self.field, self.problem))
 
 
 @dataclass(frozen=True, eq=False)
