@@ -105,7 +105,7 @@ def _eval_options(p: argparse.ArgumentParser) -> None:
         type=_positive_int,
         default=DEFAULT_CHUNK,
         metavar="N",
-        help="worlds per batch (memory bound)",
+        help="slots of the streaming batch: worlds run side by side (bounds memory)",
     )
     p.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths (no path ratios)")
     p.add_argument(
