@@ -179,11 +179,16 @@ def build_parser() -> argparse.ArgumentParser:
 # Inputs and outputs, all checked before simulating.
 
 
-def _check_outputs(force: bool, json_path: str | None, plot_path: str | None = None) -> None:
-    paths = [p for p in (json_path, plot_path) if p is not None]
-    if len(paths) == 2 and Path(paths[0]).resolve() == Path(paths[1]).resolve():
-        raise CliError(f"{paths[0]}: --json and --plot name the same file")
-    for p in paths:
+def _check_outputs(
+    force: bool, json_path: str | None, plot_path: str | None = None, csv_path: str | None = None
+) -> None:
+    named = {"--json": json_path, "--plot": plot_path, "--csv": csv_path}
+    paths = [(flag, p) for flag, p in named.items() if p is not None]
+    for i, (flag_a, a) in enumerate(paths):
+        for flag_b, b in paths[i + 1 :]:
+            if Path(a).resolve() == Path(b).resolve():
+                raise CliError(f"{a}: {flag_a} and {flag_b} name the same file")
+    for _, p in paths:
         check_output_path(p, force=force)
     if plot_path is not None:
         from turnpoint_jax.plotting import check_plot_path
@@ -293,9 +298,7 @@ _WORLD_TABLE_LIMIT = 40  # worlds: above this only the per-suite table is printe
 def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) -> int:
     suites = resolve_suites(world_args, data_dir=args.data)
     gains = load_gains(args.gains)
-    _check_outputs(args.force, args.json, args.plot)
-    if args.csv is not None:
-        check_output_path(args.csv, force=args.force)
+    _check_outputs(args.force, args.json, args.plot, args.csv)
     cfg = _config(args.max_time, record=False)
     n = sum(len(s.specs) for s in suites)
     progress = sys.stderr.isatty() if args.progress is None else args.progress

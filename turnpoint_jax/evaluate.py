@@ -25,7 +25,7 @@ from turnpoint_jax.results import config_dict, summary, unbatch, world_row
 from turnpoint_jax.rollout import advance, init_states
 from turnpoint_jax.rollout import results as batch_results
 from turnpoint_jax.types import Gains, Result, SimConfig, SimState, World
-from turnpoint_jax.world import WorldSpec, pack_worlds
+from turnpoint_jax.world import WorldError, WorldSpec, pack_worlds
 
 DEFAULT_CHUNK = 256  # slots of the streaming batch
 _CAPACITY_STEP = 16  # capacities are rounded up to a multiple of this, to share compiled programs
@@ -48,7 +48,7 @@ def robot_profile(spec: WorldSpec) -> dict[str, float] | None:
         from turnpoint_jax.barn import BARN_ROBOT
 
         return dict(BARN_ROBOT)
-    raise ValueError(f"{spec.source}: meta.robot_profile: unknown profile {name!r}")
+    raise WorldError(spec.source, "meta.robot_profile", f"unknown robot profile {name!r} (known: 'jackal')")
 
 
 def world_setting(spec: WorldSpec, cfg: SimConfig, gains: Gains) -> tuple[SimConfig, Gains]:
@@ -59,6 +59,10 @@ def world_setting(spec: WorldSpec, cfg: SimConfig, gains: Gains) -> tuple[SimCon
         gains = gains._replace(Vmax=np.float32(profile["v_max"]))
     limit = spec.meta.get("time_limit_s")
     if limit is not None:
+        if isinstance(limit, bool) or not isinstance(limit, int | float) or not limit >= cfg.dt:
+            raise WorldError(
+                spec.source, "meta.time_limit_s", f"expected seconds >= {cfg.dt:g}, got {limit!r}"
+            )
         cfg = dataclasses.replace(cfg, max_time=float(limit))
     return cfg, gains
 
@@ -201,6 +205,17 @@ def evaluate(
         settings.setdefault((c, float(g.Vmax)), []).append(i)
 
     pool = _shortest_path_pool(len(entries)) if shortest else None
+    try:
+        return _evaluate(
+            entries, settings, pool, gains, cfg, gains_name=gains_name, chunk=chunk, progress=progress
+        )
+    finally:
+        if pool is not None:  # on an interrupt, queued searches are dropped rather than waited for
+            pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _evaluate(entries, settings, pool, gains, cfg, *, gains_name, chunk, progress):
+    """``evaluate`` once the worlds are sorted by setting and the shortest-path workers exist."""
     futures = {}
     if pool is not None:
         from turnpoint_jax.shortest_path import shortest_path_length
@@ -227,8 +242,6 @@ def evaluate(
         c, g = world_setting(spec, cfg, gains)
         length = futures[i].result() if i in futures else None
         rows.append(world_row(spec, results[i], vmax=float(g.Vmax), shortest=length, suite=label))
-    if pool is not None:
-        pool.shutdown()
     labels = list(dict.fromkeys(label for label, _ in entries))
     report = {
         "gains": gains_to_dict(gains),

@@ -1,16 +1,9 @@
-"""Rollout results as plain Python: the eval and run JSON reports, trajectories and a text table.
+"""Rollout results as plain Python: per-world rows, run reports, trajectories, tables and CSV.
 
-Host-side numpy only. The eval report (``eval_report``) is::
-
-    {"gains": {"k1": ..., ...},
-     "config": {"max_time_s": 90.0, "dt_s": 0.05, "gains": "paper-cm"},
-     "summary": {"n", "success_rate", "collision_rate", "timeout_rate",
-                 "mean_time_to_goal_s", "mean_speed_mps"},
-     "worlds": [{"name", "reached", "collided", "timed_out", "time_to_goal_s", "path_length_m",
-                 "mean_speed_mps", "min_clearance_m", "local_minima"}, ...]}
-
-``time_to_goal_s`` is null unless the world was reached; ``mean_time_to_goal_s`` averages the reached
-worlds (null if none) and ``mean_speed_mps`` averages every world. Rates are fractions in [0, 1].
+Host-side numpy only. ``world_row`` gives one world's entry of the eval report that
+``turnpoint_jax.evaluate.evaluate`` assembles (its docstring has the layout); ``time_to_goal_s`` is null
+unless the world was reached, ``summary`` averages time over the reached worlds and speed over all.
+Rates are fractions in [0, 1].
 """
 
 from __future__ import annotations
@@ -195,28 +188,6 @@ def config_dict(cfg: SimConfig, gains_name: str | None = None) -> dict[str, Any]
     if gains_name is not None:
         d["gains"] = gains_name
     return d
-
-
-def eval_report(
-    specs: Sequence[WorldSpec],
-    results: Result,
-    gains: Gains,
-    cfg: SimConfig | None = None,
-    *,
-    gains_name: str | None = None,
-) -> dict[str, Any]:
-    """The eval JSON report of a batched ``Result`` (leading axis ``len(specs)``)."""
-    cfg = SimConfig() if cfg is None else cfg
-    results = _as_numpy(results)
-    if np.shape(results.reached) != (len(specs),):
-        raise ValueError(f"{len(specs)} worlds but results of shape {np.shape(results.reached)}")
-    rows = [world_row(spec, unbatch(results, i)) for i, spec in enumerate(specs)]
-    return {
-        "gains": gains_to_dict(gains),
-        "config": config_dict(cfg, gains_name),
-        "summary": summary(rows),
-        "worlds": rows,
-    }
 
 
 def run_report(

@@ -24,7 +24,6 @@ from turnpoint_jax.evaluate import Suite
 from turnpoint_jax.world import BUILTIN_PREFIX, WorldError, WorldSpec, builtin_suite_dir, expand_world_args
 
 DATA_ENV = "TURNPOINT_DATA"
-BARN_SPLITS = ("all", "train", "test")
 
 
 def data_folder(arg: str, data_dir: str | os.PathLike | None) -> Path:
@@ -34,7 +33,8 @@ def data_folder(arg: str, data_dir: str | os.PathLike | None) -> Path:
         raise WorldError(arg, "data", f"needs the benchmark data folder: pass --data DIR or set {DATA_ENV}")
     path = Path(folder)
     if not path.is_dir():
-        raise WorldError(arg, "data", f"data folder {str(path)!r} does not exist")
+        problem = "is not a folder" if path.exists() else "does not exist"
+        raise WorldError(arg, "data", f"data folder {str(path)!r} {problem}")
     return path
 
 
@@ -55,6 +55,8 @@ def _options(arg: str, text: str, allowed: dict[str, type]) -> dict:
         key, sep, value = item.partition("=")
         if not sep or key not in allowed:
             raise WorldError(arg, "(spec)", f"unknown option {item!r} (options: {', '.join(allowed)})")
+        if key in out:
+            raise WorldError(arg, key, "given twice")
         try:
             out[key] = allowed[key](value)
         except ValueError:
@@ -76,17 +78,26 @@ def _movingai(arg: str, data_dir) -> list[WorldSpec]:
     if not path.is_file():
         raise WorldError(arg, "(map)", f"no map file {str(path)!r}")
     scen = path.with_name(path.name + ".scen")
-    return load_movingai(
-        path,
-        scen if scen.is_file() else None,
-        metres_per_cell=options.get("mpc", 0.1),
-        count=options.get("count", 100),
-        first=options.get("first", 0),
-    )
+    if not scen.is_file():
+        raise WorldError(arg, "(scen)", f"no scenario file {str(scen)!r} beside the map")
+    try:
+        return load_movingai(
+            path,
+            scen,
+            metres_per_cell=options.get("mpc", 0.1),
+            count=options.get("count", 100),
+            first=options.get("first", 0),
+        )
+    except WorldError:
+        raise
+    except ValueError as err:  # an option out of range (count < 0, mpc <= 0, ...)
+        raise WorldError(arg, "(options)", str(err)) from None
 
 
 def resolve_suite(arg: str, *, data_dir: str | os.PathLike | None = None) -> Suite:
     """The worlds one command-line argument names, labelled by the argument."""
+    from turnpoint_jax.barn import BARN_SPLITS
+
     if arg.startswith(BUILTIN_PREFIX) and "/" in arg:
         specs = expand_world_args([_builtin_world(arg)])
     elif arg.startswith("barn:"):
@@ -103,9 +114,14 @@ def resolve_suite(arg: str, *, data_dir: str | os.PathLike | None = None) -> Sui
 
         # Generated worlds are valid by construction (tests check them against the validator), and
         # validating thousands of them would cost more than generating them.
-        specs = worlds_from_spec(arg, validate=False)
+        try:
+            specs = worlds_from_spec(arg, validate=False)
+        except RuntimeError as err:  # no feasible world within the draws allowed
+            raise WorldError(arg, "(spec)", str(err)) from None
     else:
         specs = expand_world_args([arg])
+    if not specs:
+        raise WorldError(arg, "(worlds)", "names no worlds")
     return Suite(label=arg, specs=tuple(specs))
 
 
