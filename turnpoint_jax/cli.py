@@ -1,18 +1,19 @@
 """The ``turnpoint`` command: run one world, evaluate many, show gains, run the demo.
 
-    turnpoint run WORLD [--gains NAME|FILE] [--plot OUT.png] [--json OUT.json] [--max-time S] [--force]
-    turnpoint eval WORLD|DIR|builtin:SUITE ... [--gains NAME|FILE] [--json OUT.json] [--max-time S] [--force]
+    turnpoint run WORLD [--gains NAME|FILE] [--plot OUT.png] [--json OUT.json] [--max-time S] [--data DIR]
+    turnpoint eval WORLDS... [--gains ...] [--json OUT] [--csv OUT] [--plot OUT.png] [--max-time S]
+                   [--data DIR] [--chunk N] [--no-shortest] [--progress | --no-progress]
     turnpoint gains [list | show [NAME|FILE] [--json]]
-    turnpoint demo [--gains ...] [--json OUT.json] [--max-time S] [--force]   (also: turnpoint, no arguments)
+    turnpoint demo [the eval options]   (also: turnpoint, no arguments)
 
-A world argument is a world JSON file, a folder of them, ``builtin:SUITE`` (every world of a shipped suite)
-or ``builtin:SUITE/NAME`` (one shipped world). Every input is validated, and every output checked for
-overwriting, before anything is simulated; a problem prints one line ``turnpoint: error: ...`` on stderr and
-exits with status 2, writing nothing.
+A world argument is a world JSON file, a folder of them, ``builtin:SUITE[/NAME]``, a generator spec or a
+benchmark suite (``turnpoint_jax.suites``). Every input is validated, and every output checked for
+overwriting, before anything is simulated; a problem prints one line ``turnpoint: error: ...`` on stderr
+and exits with status 2. Outputs are written atomically (``--force`` to replace one).
 
-``eval`` packs all its worlds into one batch and makes one ``simulate`` call (compiled once per
-configuration); ``run`` records every step of one world. Both use ``SimConfig``'s defaults (90 s horizon)
-unless ``--max-time`` is given, so their results for a world agree.
+``eval`` streams its worlds through one compiled batch (``turnpoint_jax.evaluate``); ``run`` records
+every step of one world. Both use ``SimConfig``'s defaults (90 s horizon) unless ``--max-time`` is given
+or the world carries its own time limit (BARN), so their results for a world agree.
 """
 
 from __future__ import annotations
