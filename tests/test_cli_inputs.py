@@ -65,3 +65,10 @@ def test_outputs_get_the_usual_file_mode(tmp_path, capsys):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+
+
+def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
+    png = tmp_path / "grid.png"
+    code, err = call(["eval", room(tmp_path), "--plot", str(png), "--max-time", "2", "--no-shortest"], capsys)
+    assert code == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

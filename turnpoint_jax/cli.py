@@ -323,15 +323,16 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         print(eval_table(report), file=out)
         print(file=out)
     print(suite_table(report), file=out)
+    # The figure re-runs a sample of worlds: drawn first, so a failure there leaves no other file behind.
+    if args.plot is not None:
+        _plot_sample(suites, report, gains, cfg, args.plot)
+        print(f"wrote {args.plot}", file=out)
     if args.json is not None:
         write_json_atomic(report, args.json, force=args.force)
         print(f"wrote {args.json}", file=out)
     if args.csv is not None:
         write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=args.force)
         print(f"wrote {args.csv}", file=out)
-    if args.plot is not None:
-        _plot_sample(suites, report, gains, cfg, args.plot)
-        print(f"wrote {args.plot}", file=out)
     return 0
 
 
