@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from collections.abc import Callable
@@ -86,3 +87,38 @@ class InputError(ValueError):
 
     def __reduce__(self):
         return (type(self), (self.source, self.field, self.problem))
+
+
+class _ConstantError(ValueError):
+    pass
+
+
+def _reject_constant(name: str) -> float:
+    raise _ConstantError(name)
+
+
+def read_json_file(path: str | os.PathLike, error: type[InputError], *, allow_constants: bool = True) -> Any:
+    """Parse a JSON file strictly, turning every problem into one ``error(path, field, problem)``.
+
+    Repeated keys are refused; with ``allow_constants=False`` so are ``NaN`` and ``Infinity`` literals.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise error(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
+    hooks: dict[str, Any] = {"object_pairs_hook": reject_duplicate_keys}
+    if not allow_constants:
+        hooks["parse_constant"] = _reject_constant
+    try:
+        return json.loads(text, **hooks)
+    except json.JSONDecodeError as e:
+        raise error(
+            source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
+        ) from None
+    except DuplicateKeyError as e:
+        raise error(source, "(json)", f"duplicate key {e.key!r}") from None
+    except _ConstantError as e:
+        raise error(source, "(json)", f"{e} is not a JSON number") from None
+    except RecursionError:
+        raise error(source, "(json)", "nested too deeply") from None

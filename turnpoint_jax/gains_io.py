@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from turnpoint_jax.files import DuplicateKeyError, InputError, atomic_write_text, reject_duplicate_keys
+from turnpoint_jax.files import InputError, atomic_write_text, read_json_file
 from turnpoint_jax.types import Gains
 
 #: Preset names and the gains they stand for (METHOD.md 9.1 explains the three readings of Table 1).
@@ -113,34 +113,14 @@ def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
     return Gains.from_dict(values)
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(name)
-
-
 def load_gains_file(path: str | os.PathLike) -> Gains:
     """Read and validate a gains JSON file.
 
     Raises:
         GainsError: unreadable file, malformed JSON or invalid gains.
     """
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise GainsError(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
-    try:
-        data = json.loads(text, object_pairs_hook=reject_duplicate_keys, parse_constant=_reject_constant)
-    except json.JSONDecodeError as e:
-        raise GainsError(
-            source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
-        ) from None
-    except DuplicateKeyError as e:
-        raise GainsError(source, "(json)", f"duplicate key {e.key!r}") from None
-    except ValueError as e:  # NaN / Infinity literals
-        raise GainsError(source, "(json)", f"{e} is not a JSON number") from None
-    except RecursionError:
-        raise GainsError(source, "(json)", "nested too deeply") from None
-    return gains_from_dict(data, source=source)
+    data = read_json_file(path, GainsError, allow_constants=False)
+    return gains_from_dict(data, source=str(path))
 
 
 def load_gains(spec: str | os.PathLike) -> Gains:

@@ -431,6 +431,14 @@ def _start_goal_problem(spec: WorldSpec, g: _Grown) -> str:
     return ""
 
 
+def _prepare(spec: WorldSpec, radius: float):
+    """Grown obstacles, start and goal as float64 points, and why the disc cannot be at either ("")."""
+    g = _grow(spec, radius)
+    start = np.asarray(spec.start[:2], np.float64)
+    goal = np.asarray(spec.goal, np.float64)
+    return g, start, goal, _start_goal_problem(spec, g)
+
+
 def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPath:
     """The exact shortest collision-free path of a disc of ``radius`` from the start to the goal.
 
@@ -450,12 +458,9 @@ def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPa
     >>> round(shortest_path(w).length, 12)
     4.0
     """
-    g = _grow(spec, radius)
-    problem = _start_goal_problem(spec, g)
+    g, start, goal, problem = _prepare(spec, radius)
     if problem:
         return ShortestPath(math.inf, np.zeros((0, 2)), False, problem)
-    start = np.asarray(spec.start[:2], np.float64)
-    goal = np.asarray(spec.goal, np.float64)
 
     centres, radii = _arc_circles(g)
     cut_list, free_list = [], []
@@ -579,12 +584,9 @@ def grid_shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS, cell: fl
     """
     if not (math.isfinite(cell) and cell > 0.0):
         raise ValueError(f"cell must be a finite number > 0, got {cell!r}")
-    g = _grow(spec, radius)
-    problem = _start_goal_problem(spec, g)
+    g, start, goal, problem = _prepare(spec, radius)
     if problem:
         return ShortestPath(math.inf, np.zeros((0, 2)), False, problem)
-    start = np.asarray(spec.start[:2], np.float64)
-    goal = np.asarray(spec.goal, np.float64)
     x0, y0, x1, y1 = g.bounds
     nx, ny = max(1, int((x1 - x0) / cell)), max(1, int((y1 - y0) / cell))
     gx = x0 + 0.5 * (x1 - x0 - (nx - 1) * cell) + cell * np.arange(nx)

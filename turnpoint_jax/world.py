@@ -49,7 +49,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from turnpoint_jax.files import DuplicateKeyError, InputError, atomic_write_text, reject_duplicate_keys
+from turnpoint_jax.files import InputError, atomic_write_text, read_json_file
 from turnpoint_jax.types import World
 
 FORMAT_KEYS = (
@@ -435,22 +435,8 @@ def load_world(path: str | os.PathLike) -> WorldSpec:
     Raises:
         WorldError: unreadable file, malformed JSON (with line and column) or an invalid world.
     """
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise WorldError(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
-    try:
-        data = json.loads(text, object_pairs_hook=reject_duplicate_keys)
-    except json.JSONDecodeError as e:
-        raise WorldError(
-            source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
-        ) from None
-    except DuplicateKeyError as e:
-        raise WorldError(source, "(json)", f"duplicate key {e.key!r}") from None
-    except RecursionError:
-        raise WorldError(source, "(json)", "nested too deeply") from None
-    return world_from_dict(data, source=source)
+    # NaN and Infinity parse here and are refused by the field checks, which name the field.
+    return world_from_dict(read_json_file(path, WorldError), source=str(path))
 
 
 def format_world_json(d: dict[str, Any]) -> str:
