@@ -30,7 +30,6 @@ from turnpoint_jax.gains_io import (
 )
 from turnpoint_jax.results import eval_table, format_table, summary, write_json_atomic
 from turnpoint_jax.types import Gains
-from turnpoint_jax.world import expand_world_args
 
 # The module (``turnpoint_jax.rollout`` the attribute is the re-exported function).
 rollout = importlib.import_module("turnpoint_jax.rollout")
@@ -379,22 +378,22 @@ def test_help_exits_zero():
 
 
 @pytest.mark.parametrize("argv", [[], ["demo"], ["--gains", "paper"]], ids=["bare", "demo", "options"])
-def test_no_command_runs_the_demo_eval(argv, monkeypatch):
+def test_no_command_runs_the_demo(argv, monkeypatch, tmp_path):
     seen = {}
 
-    def fake_evaluate(world_args, args, out):
-        seen["worlds"], seen["gains"] = tuple(world_args), args.gains
-        return 0
+    def fake_run_demo(**kwargs):
+        seen.update(kwargs)
+        return tmp_path
 
-    monkeypatch.setattr(cli, "_evaluate", fake_evaluate)
+    import turnpoint_jax.demo as demo
+
+    monkeypatch.setattr(demo, "run_demo", fake_run_demo)
+    monkeypatch.chdir(tmp_path)
     code, _, err = call(argv)
     assert code == 0, err
-    assert seen["worlds"] == ("builtin:paper", "builtin:utrap", "builtin:gaps", "builtin:rooms")
-    assert seen["gains"] == ("paper" if argv[:1] == ["--gains"] else DEFAULT_GAINS)
-
-
-def test_demo_worlds_exist():
-    assert len(expand_world_args(cli.DEMO_WORLDS)) >= 3
+    assert seen["worlds"] == demo.DEMO_WORLDS and seen["planners"] == ("tps", "vfh", "cvm", "dwa")
+    assert seen["gains_name"] == ("paper" if argv[:1] == ["--gains"] else DEFAULT_GAINS)
+    assert seen["gains"] == load_gains(seen["gains_name"])
 
 
 def test_gains_lists_presets_and_marks_the_default():

@@ -12,7 +12,8 @@
     turnpoint field WORLD --plot OUT.png [--gains ...] [--turning-point X,Y] [--fields NAMES] [--profile]
     turnpoint tune --train SPEC... --val SPEC... --steps N --out DIR [--method grad|cmaes|random] [--resume]
                    [--batch B] [--seed S] [--max-time S] [--force] [--gains START] [--tune-rd] [--data DIR]
-    turnpoint demo [the eval options]   (also: turnpoint, no arguments)
+    turnpoint demo [--out DIR] [--worlds N] [--planners LIST] [--gains ...] [--settings ...] [--max-time S]
+                   [--no-animation] [--force]   (also: turnpoint, no arguments)
 
 A world argument is a world JSON file, a folder of them, ``builtin:SUITE[/NAME]``, a generator spec or a
 benchmark suite (``turnpoint_jax.suites``). Every input is validated, and every output checked for
@@ -82,9 +83,6 @@ from turnpoint_jax.world import (
 )
 
 PROG = "turnpoint"
-DEMO_WORLDS = ("builtin:paper", "builtin:utrap", "builtin:gaps", "builtin:rooms")
-
-
 class CliError(Exception):
     """A problem with the command line or its files, reported as one line."""
 
@@ -241,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG,
         description="Turning-point robot navigation (Hong & Park 2011) in JAX. "
-        "With no command, runs the demo (eval of the shipped paper, utrap, gaps and rooms suites).",
+        "With no command, runs the demo (the paper's comparison, a thousand generated worlds, figures).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -300,11 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_show.add_argument("--json", action="store_true", help="print as a gains JSON file")
     p_gains.set_defaults(func=cmd_gains)
 
-    p_demo = sub.add_parser("demo", help=f"eval {' '.join(DEMO_WORLDS)} (what plain 'turnpoint' does)")
-    common(p_demo, plot=True)
-    _planner_option(p_demo)
-    _eval_options(p_demo)
-    p_demo.set_defaults(func=cmd_demo)
+    _demo_parser(sub)
 
     p_compare = sub.add_parser(
         "compare", help="run several planners on the same worlds and tabulate them (the paper's Tables 3-4)"
@@ -363,6 +357,70 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_tune_parser(sub)
     return parser
+
+
+def _demo_parser(sub) -> None:
+    from turnpoint_jax.demo import DEFAULT_FOLDER, DEMO_PLANNERS, DEMO_WORLDS
+
+    p = sub.add_parser(
+        "demo",
+        help="the paper's comparison, a thousand generated worlds and their figures (what plain "
+        "'turnpoint' does)",
+        description="Reproduce the paper's Tables 3-4 on the shipped paper-like worlds (the turning-point "
+        "method against VFH+, CVM and DWA in the same simulator), evaluate a built-in suite of generated "
+        "worlds (paper-like, U-trap, gap and clutter worlds) with the turning-point method, and write the "
+        "figures and results into one folder, named at the end. No network, no arguments needed.",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help=f"folder to write (default: {DEFAULT_FOLDER}, or {DEFAULT_FOLDER}-N if that exists)",
+    )
+    p.add_argument(
+        "--worlds",
+        type=_positive_int,
+        default=DEMO_WORLDS,
+        metavar="N",
+        help=f"size of the generated suite, split over its four generators (default: {DEMO_WORLDS})",
+    )
+    p.add_argument(
+        "--planners",
+        type=_planners,
+        default=DEMO_PLANNERS,
+        metavar="LIST",
+        help=f"planners of the paper comparison, tps included (default: {','.join(DEMO_PLANNERS)})",
+    )
+    p.add_argument(
+        "--gains",
+        default=_DefaultGains(DEFAULT_GAINS),
+        metavar="NAME|FILE",
+        help=f"the turning-point method's gains: preset ({', '.join(preset_names())}) or gains JSON file "
+        f"(default: {DEFAULT_GAINS})",
+    )
+    p.add_argument(
+        "--settings",
+        type=_settings,
+        default="default",
+        metavar="paper|default",
+        help="planner margins: 'default' (docs/margins.md) or 'paper' (the method as printed)",
+    )
+    p.add_argument(
+        "--max-time",
+        type=_max_time,
+        default=None,
+        metavar="S",
+        help=f"horizon of each rollout in seconds (default: {SimConfig().max_time:g})",
+    )
+    p.add_argument(
+        "--chunk", type=_positive_int, default=DEFAULT_CHUNK, metavar="N", help="slots of the streaming batch"
+    )
+    p.add_argument("--no-animation", action="store_true", help="skip the GIF of the U-trap experiment")
+    p.add_argument(
+        "--progress", action=argparse.BooleanOptionalAction, default=None, help="progress bars (default: on)"
+    )
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.set_defaults(func=cmd_demo)
 
 
 def _animation_options(p: argparse.ArgumentParser) -> None:
@@ -779,7 +837,28 @@ def cmd_eval(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def cmd_demo(args: argparse.Namespace, out: TextIO) -> int:
-    return _evaluate(DEMO_WORLDS, args, out)
+    from turnpoint_jax.demo import DemoError, choose_folder, run_demo
+
+    gains = load_gains(args.gains)
+    cfg = _config(args.max_time, record=False, settings=args.settings)
+    try:
+        choose_folder(args.out, force=args.force)  # checked before anything runs
+        run_demo(
+            gains=gains,
+            gains_name=str(args.gains),
+            cfg=cfg,
+            worlds=args.worlds,
+            planners=args.planners,
+            out_folder=args.out,
+            force=args.force,
+            chunk=args.chunk,
+            progress=True if args.progress is None else args.progress,
+            animate=not args.no_animation,
+            out=out,
+        )
+    except DemoError as e:
+        raise CliError(str(e)) from None
+    return 0
 
 
 def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
