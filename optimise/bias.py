@@ -270,6 +270,7 @@ def _damping(text: str) -> tuple[float, float]:
 
 
 def main(argv=None) -> int:
+    """``python -m optimise.bias``: the gradient-estimator study on the given worlds; exit status."""
     parser = argparse.ArgumentParser(prog="python -m optimise.bias", description=__doc__.split("\n\n")[0])
     parser.add_argument("--worlds", nargs="+", required=True, metavar="SPEC")
     parser.add_argument("--gains", default="paper-dm")

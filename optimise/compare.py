@@ -19,6 +19,7 @@ import numpy as np
 
 
 def load(path: str) -> dict:
+    """An eval report (``turnpoint eval --json``) read from ``path``."""
     return json.loads(Path(path).read_text(encoding="utf-8"))
 
 
@@ -62,6 +63,7 @@ def table(named: list[tuple[str, dict]], horizon: float) -> str:
 
 
 def main(argv=None) -> int:
+    """``python -m optimise.compare NAME=REPORT.json ... --horizon S``: the comparison table; exit status."""
     parser = argparse.ArgumentParser(prog="python -m optimise.compare", description=__doc__.split("\n\n")[0])
     parser.add_argument("reports", nargs="+", metavar="NAME=REPORT.json")
     parser.add_argument("--horizon", type=float, required=True, help="[s] the eval's horizon (90; BARN 100)")

@@ -236,6 +236,7 @@ def _planner_params(args: argparse.Namespace):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``turnpoint`` argument parser with every subcommand and its help."""
     parser = _Parser(
         prog=PROG,
         description="Turning-point robot navigation (Hong & Park 2011) in JAX. "
@@ -545,6 +546,7 @@ def _fmt(value: float | None, unit: str, digits: int = 2) -> str:
 
 
 def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint run``: one world, every step recorded; its summary, and --json, --plot, --animate."""
     (suite,) = resolve_suites([args.world], data_dir=args.data)
     (spec, *rest) = suite.specs
     if rest:
@@ -640,6 +642,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def cmd_field(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint field``: the velocity fields of Eqs. 8-9 over a world as heat maps (--plot)."""
     (suite,) = resolve_suites([args.world], data_dir=args.data)
     (spec, *rest) = suite.specs
     if rest:
@@ -833,10 +836,12 @@ def _plot_sample(suites, report, gains: Gains, cfg: SimConfig, path: str) -> Non
 
 
 def cmd_eval(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint eval``: many worlds in streaming batches; per-world and per-suite tables and files."""
     return _evaluate(args.worlds, args, out)
 
 
 def cmd_demo(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint demo``: the paper comparison, the generated suite, the figures folder (``demo.py``)."""
     from turnpoint_jax.demo import DemoError, choose_folder, run_demo
 
     gains = load_gains(args.gains)
@@ -862,6 +867,7 @@ def cmd_demo(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint compare``: several planners on the same suites, tabulated as the paper's Tables 3-4."""
     from turnpoint_jax.compare import compare, compare_csv_rows, suite_tables
 
     suites = resolve_suites(args.worlds, data_dir=args.data)
@@ -965,6 +971,7 @@ def _bench_parser(sub) -> None:
 
 
 def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint bench``: raycast, step and gradient throughput against numpy (``bench.py``)."""
     from turnpoint_jax import bench
 
     try:
@@ -1004,6 +1011,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def cmd_gains(args: argparse.Namespace, out: TextIO) -> int:
+    """``turnpoint gains``: list the presets, or show one preset's or file's values and provenance."""
     if getattr(args, "gains_command", None) in (None, "list"):
         presets = list_presets()
         width = max(len(p.name) for p in presets)

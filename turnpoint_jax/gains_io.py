@@ -36,7 +36,7 @@ PRESETS: dict[str, Callable[[], Gains]] = {
 }
 
 PRESET_DESCRIPTIONS: dict[str, str] = {
-    "paper": "Table 1 as printed, read in SI units (fails: METHOD.md 9.1)",
+    "paper": "Table 1 as printed, read in SI units (fails in most worlds: docs/method-notes.md)",
     "paper-dm": "Table 1 with the controller's lengths read in decimetres",
     "paper-cm": "Table 1 with the controller's lengths read in centimetres",
 }

@@ -200,6 +200,7 @@ def summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def config_dict(cfg: SimConfig, gains_name: str | None = None) -> dict[str, Any]:
+    """The report's ``config``: horizon [s], step [s], planner, and the gains' name when given."""
     d: dict[str, Any] = {"max_time_s": cfg.max_time, "dt_s": cfg.dt, "planner": cfg.planner}
     if gains_name is not None:
         d["gains"] = gains_name
@@ -339,6 +340,7 @@ def format_table(
 
 
 def outcome(row: Mapping[str, Any]) -> str:
+    """"reached", "collided" or "timed out" for a result row (reaching wins over a later collision)."""
     if row["reached"]:
         return "reached"
     if row["collided"]:

@@ -63,15 +63,15 @@ _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 #: Where the built-in presets come from (METHOD.md sections 7 and 9.1).
 BUILTIN_PROVENANCE: dict[str, dict[str, Any]] = {
     "paper": {
-        "source": "Table 1 of Hong & Park (2011), every value read in SI units (METHOD.md 7)",
-        "reading": "k2 [1/m^2], k3 and k4 [1/m] as printed; fails on most worlds (METHOD.md 9.1)",
+        "source": "Table 1 of Hong & Park (2011), every value read in SI units",
+        "reading": "k2 [1/m^2], k3 and k4 [1/m] as printed; fails on most worlds (docs/method-notes.md)",
     },
     "paper-dm": {
-        "source": "Table 1 of Hong & Park (2011), the controller's lengths in decimetres (METHOD.md 9.1)",
+        "source": "Table 1 of Hong & Park (2011), the controller's lengths in decimetres",
         "reading": "k2 = 0.3 / (0.1 m)^2 = 30, k3 = 0.1 / 0.1 m = 1, k4 = 4; the rest as printed",
     },
     "paper-cm": {
-        "source": "Table 1 of Hong & Park (2011), the controller's lengths in centimetres (METHOD.md 9.1)",
+        "source": "Table 1 of Hong & Park (2011), the controller's lengths in centimetres",
         "reading": "k2 = 0.3 / (0.01 m)^2 = 3000, k3 = 10, k4 = 40; the rest as printed",
     },
 }
