@@ -83,6 +83,8 @@ from turnpoint_jax.world import (
 )
 
 PROG = "turnpoint"
+
+
 class CliError(Exception):
     """A problem with the command line or its files, reported as one line."""
 

@@ -340,7 +340,7 @@ def format_table(
 
 
 def outcome(row: Mapping[str, Any]) -> str:
-    """"reached", "collided" or "timed out" for a result row (reaching wins over a later collision)."""
+    """The outcome of a result row: "reached", "collided" or "timed out" (reaching counts first)."""
     if row["reached"]:
         return "reached"
     if row["collided"]:
