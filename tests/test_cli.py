@@ -6,6 +6,7 @@ Simulations are few and short (``--max-time 20`` on small rooms) and share their
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import importlib
 import io
@@ -599,3 +600,15 @@ def test_write_json_atomic_refuses_overwrite_and_non_finite(tmp_path):
     with pytest.raises(ValueError):
         write_json_atomic({"a": float("nan")}, tmp_path / "nan.json")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]
+
+
+@pytest.mark.parametrize("command", ["run", "eval", "compare", "field", "demo", "bench", "tune", "gains"])
+def test_every_subcommand_has_complete_help(command):
+    code, out, _ = call([command, "--help"])
+    assert code == 0 and f"usage: turnpoint {command}" in out
+    if command != "gains":  # gains has actions rather than examples
+        assert "examples:" in out and f"turnpoint {command}" in out.split("examples:")[1]
+    # Every option of the subcommand carries a help text.
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[command]
+    assert all(a.help for a in sub._actions), [a.dest for a in sub._actions if not a.help]

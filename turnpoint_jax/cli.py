@@ -178,7 +178,7 @@ def _eval_options(p: argparse.ArgumentParser) -> None:
         type=_positive_int,
         default=DEFAULT_CHUNK,
         metavar="N",
-        help="slots of the streaming batch: worlds run side by side (bounds memory)",
+        help=f"slots of the streaming batch: worlds side by side (bounds memory; default: {DEFAULT_CHUNK})",
     )
     p.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths (no path ratios)")
     p.add_argument(
@@ -263,7 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--json", metavar="OUT.json", help="write the results as JSON")
         if plot:
-            p.add_argument("--plot", metavar="OUT.png", help="draw the rollout (format from the suffix)")
+            p.add_argument(
+                "--plot",
+                metavar="OUT.png",
+                help="draw it (run: the rollout; eval: a grid of sample worlds, failures first; compare: the "
+                "planners' paths on the first world); the format from the suffix (.png, .pdf, .svg)",
+            )
         p.add_argument(
             "--max-time",
             type=_max_time,
@@ -294,7 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_eval.set_defaults(func=cmd_eval)
 
     p_gains = sub.add_parser("gains", help="list the gains presets or show one set of gains")
-    gsub = p_gains.add_subparsers(dest="gains_command", metavar="ACTION")
+    gsub = p_gains.add_subparsers(dest="gains_command", metavar="ACTION", help="list (default) or show")
     gsub.add_parser("list", help="list the presets (the default action)")
     p_show = gsub.add_parser("show", help="print the values of a preset or a gains file")
     p_show.add_argument("name", nargs="?", default=DEFAULT_GAINS, metavar="NAME|FILE")
@@ -320,7 +325,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--data", metavar="DIR", help=f"benchmark data folder for barn: and movingai: (or ${DATA_ENV})"
     )
     p_compare.add_argument(
-        "--chunk", type=_positive_int, default=DEFAULT_CHUNK, metavar="N", help="slots of the streaming batch"
+        "--chunk",
+        type=_positive_int,
+        default=DEFAULT_CHUNK,
+        metavar="N",
+        help=f"slots of the streaming batch (default: {DEFAULT_CHUNK})",
     )
     p_compare.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths")
     p_compare.add_argument(
@@ -332,7 +341,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_field = sub.add_parser("field", help="draw the velocity fields of Eqs. 8-9 over a world as heat maps")
     p_field.add_argument("world", metavar="WORLD", help="world JSON file or builtin:SUITE/NAME")
-    p_field.add_argument("--gains", default=DEFAULT_GAINS, metavar="NAME|FILE", help="preset or gains file")
+    p_field.add_argument(
+        "--gains",
+        default=DEFAULT_GAINS,
+        metavar="NAME|FILE",
+        help=f"preset or gains file (default: {DEFAULT_GAINS})",
+    )
     p_field.add_argument(
         "--turning-point", type=_point, default=None, metavar="X,Y", help="a turning point p_t [m]"
     )
@@ -345,7 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: arrival, or all three with --turning-point)",
     )
     p_field.add_argument(
-        "--resolution", type=_positive_float, default=0.05, metavar="M", help="grid step [m]"
+        "--resolution", type=_positive_float, default=0.05, metavar="M", help="grid step [m] (default: 0.05)"
     )
     p_field.add_argument("--normalise", action="store_true", help="colour by v_nv / Vmax")
     p_field.add_argument("--profile", action="store_true", help="add the fields along the line start-goal")
@@ -359,7 +373,38 @@ def build_parser() -> argparse.ArgumentParser:
     from optimise.cli import add_parser as add_tune_parser  # gain tuning (optimise/)
 
     add_tune_parser(sub)
+    for name, text in EXAMPLES.items():
+        p = sub.choices[name]
+        p.formatter_class = argparse.RawDescriptionHelpFormatter
+        p.epilog = "examples:\n" + text
     return parser
+
+
+#: The examples at the end of each subcommand's --help.
+EXAMPLES = {
+    "run": """  turnpoint run builtin:paper/paper_1a
+  turnpoint run builtin:paper/paper_2a --plot run.png --animate run.gif
+  turnpoint run my_world.json --gains paper-dm --settings paper --json run.json""",
+    "eval": """  turnpoint eval builtin:utrap builtin:gaps
+  turnpoint eval random:1000:seed=0 utrap:200:seed=1 --json r.json --csv r.csv --plot r.png
+  turnpoint eval barn:test --data DIR --planner dwa
+  turnpoint eval worlds/ --skip-invalid --json r.json    (interrupted? the same again with --resume)""",
+    "compare": """  turnpoint compare builtin:paper
+  turnpoint compare paperlike:16:seed=123 gaps:32:seed=7 --planners tps,dwa --json cmp.json
+  turnpoint compare barn:test --data DIR --plot barn.png""",
+    "field": """  turnpoint field builtin:paper/paper_1a --plot field.png
+  turnpoint field builtin:paper/paper_1a --turning-point 4.3,6.0 --profile --plot field.png""",
+    "demo": """  turnpoint demo
+  turnpoint demo --worlds 200 --out demo-small --no-animation
+  turnpoint demo --gains paper-dm --settings paper""",
+    "bench": """  turnpoint bench
+  turnpoint bench --worlds 1024 --skip gradient planners --json bench.json
+  turnpoint bench --cpu-devices 2""",
+    "tune": """  turnpoint tune --train random:192:seed=101 utrap:32:seed=102 --val random:24:seed=301 \\
+                 --steps 40 --batch 8 --max-time 45 --out runs/tune
+  turnpoint tune --method cmaes --train ... --val ... --steps 25 --out runs/tune
+  turnpoint tune ... --out runs/tune --resume                 (continue after an interruption)""",
+}
 
 
 def _demo_parser(sub) -> None:
@@ -416,7 +461,11 @@ def _demo_parser(sub) -> None:
         help=f"horizon of each rollout in seconds (default: {SimConfig().max_time:g})",
     )
     p.add_argument(
-        "--chunk", type=_positive_int, default=DEFAULT_CHUNK, metavar="N", help="slots of the streaming batch"
+        "--chunk",
+        type=_positive_int,
+        default=DEFAULT_CHUNK,
+        metavar="N",
+        help=f"slots of the streaming batch (default: {DEFAULT_CHUNK})",
     )
     p.add_argument("--no-animation", action="store_true", help="skip the GIF of the U-trap experiment")
     p.add_argument(
@@ -927,20 +976,13 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
 
 def _compare_tracks(spec: WorldSpec, planners, params, cfg: SimConfig) -> dict:
     """Each planner's recorded rollout on one world: ``{planner: (xy (N, 2) [m], outcome text)}``."""
-    import numpy as np
-
-    from turnpoint_jax.results import single_result, trajectory
+    from turnpoint_jax.compare import track
 
     tracks = {}
     for name in planners:
         c, g = world_setting(spec, dataclasses.replace(cfg, planner=name, record=True), params[name])
         results, records = _simulate([spec], g, c)
-        res = single_result(results)
-        traj = trajectory(records, c)
-        xy = np.concatenate([traj.pose[:, :2], np.asarray(res.final_pose, np.float64)[None, :2]])
-        row = {"reached": bool(res.reached), "collided": bool(res.collided)}
-        detail = f"{float(res.time_to_goal):.1f} s" if row["reached"] else f"at {len(traj.t) * c.dt:.1f} s"
-        tracks[name] = (xy, f"{outcome(row)} {detail}, {float(res.path_length):.2f} m")
+        tracks[name] = track(records, results, c)
     return tracks
 
 

@@ -174,6 +174,28 @@ def compare(
     return out, timing
 
 
+def track(records, results, cfg: SimConfig) -> tuple[np.ndarray, str]:
+    """One recorded rollout as ``compare_figure`` draws it: (N, 2) [m] positions and an outcome text.
+
+    Args:
+      records: the ``StepRecord`` of a batch of one world (``simulate`` with ``cfg.record``).
+      results: its ``Result`` (a batch of one).
+      cfg: the configuration it ran with.
+
+    Returns:
+      The positions from the start to the final pose, and e.g. "reached 22.8 s, 7.40 m" or
+      "timed out at 90.0 s, 0.63 m".
+    """
+    from turnpoint_jax.results import outcome, single_result, trajectory
+
+    res = single_result(results)
+    traj = trajectory(records, cfg)
+    xy = np.concatenate([traj.pose[:, :2], np.asarray(res.final_pose, np.float64)[None, :2]])
+    row = {"reached": bool(res.reached), "collided": bool(res.collided)}
+    detail = f"{float(res.time_to_goal):.1f} s" if row["reached"] else f"at {len(traj.t) * cfg.dt:.1f} s"
+    return xy, f"{outcome(row)} {detail}, {float(res.path_length):.2f} m"
+
+
 # ---------------------------------------------------------------------------------------------
 # Tables.
 

@@ -32,7 +32,6 @@ import numpy as np
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, evaluate, world_setting
 from turnpoint_jax.results import (
     outcome,
-    single_result,
     suite_table,
     trajectory,
     worlds_csv,
@@ -131,7 +130,7 @@ def paper_comparison(
     note: Callable[[str], None],
 ) -> dict[str, Any]:
     """Part 1: the paper's four experiments for every planner; prints the table, draws, returns the report."""
-    from turnpoint_jax.compare import compare, suite_tables
+    from turnpoint_jax.compare import compare, suite_tables, track
     from turnpoint_jax.plotting import (
         compare_figure,
         paper_tables_figure,
@@ -159,19 +158,12 @@ def paper_comparison(
         tracks, radius = {}, None
         for name in planners:
             records, results, c, g = _recorded(spec, params[name], dataclasses.replace(cfg, planner=name))
-            res = single_result(results)
-            traj = trajectory(records, c)
-            xy = np.concatenate([traj.pose[:, :2], np.asarray(res.final_pose, np.float64)[None, :2]])
-            row = {"reached": bool(res.reached), "collided": bool(res.collided)}
-            detail = (
-                f"{float(res.time_to_goal):.1f} s" if row["reached"] else f"at {len(traj.t) * c.dt:.1f} s"
-            )
-            tracks[name] = (xy, f"{outcome(row)} {detail}, {float(res.path_length):.2f} m")
+            tracks[name] = track(records, results, c)
             radius = c.radius
             if name == "tps":
                 plot_rollout(spec, records, results, c, g, folder / f"{spec.name}.png")
                 if spec.name == suite.specs[0].name:  # the velocity field around its first turning point
-                    tps = distinct_turning_points(traj)
+                    tps = distinct_turning_points(trajectory(records, c))
                     tp = np.asarray(tps[0][1:3]) if tps else None  # (t, x, y, mode)
                     save_figure(velocity_field_figure(spec, g, tp), folder / "velocity_field.png")
                 if animate and spec.name == ANIMATED_WORLD:
