@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -72,6 +73,8 @@ def runs(tmp_path_factory):
     proc.stderr.close()
     torn = journal.exists() and not journal.read_bytes().endswith(b"\n")
     before_resume = {p.name for p in tmp.iterdir()}
+    if journal.exists():
+        shutil.copy(journal, tmp / "partial.journal")  # for the killed-after-writing case below
     resumed = subprocess.run(
         _eval(killed, cache, "--resume"), cwd=REPO, env=env, capture_output=True, text=True, timeout=600
     )
@@ -129,6 +132,37 @@ def test_a_journal_of_another_run_is_refused(runs):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "other.json.journal: (journal): belongs to a different run" in proc.stderr
     assert not other.exists()
+
+
+def test_a_run_killed_after_writing_its_outputs_resumes_without_force(runs):
+    """Killed between writing the outputs and deleting the journal: --resume rewrites the same bytes."""
+    tmp = runs["tmp"]
+    late = tmp / "late.json"
+    shutil.copy(runs["whole"], late)
+    shutil.copy(runs["whole"].with_suffix(".csv"), late.with_suffix(".csv"))
+    shutil.copy(tmp / "partial.journal", journal_path(late))
+    proc = subprocess.run(
+        _eval(late, runs["cache"], "--resume"),
+        cwd=REPO,
+        env=_env(runs["cache"]),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert late.read_bytes() == runs["whole"].read_bytes()
+    assert late.with_suffix(".csv").read_bytes() == runs["whole"].with_suffix(".csv").read_bytes()
+    assert not journal_path(late).exists()
+    # Without a journal, --resume does not license overwriting: the output is kept, one-line error.
+    proc = subprocess.run(
+        _eval(late, runs["cache"], "--resume"),
+        cwd=REPO,
+        env=_env(runs["cache"]),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 2 and "--force" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
 
 
 # ---------------------------------------------------------------------------------------------

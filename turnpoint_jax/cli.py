@@ -741,8 +741,9 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
     skipped: list[WorldError] | None = [] if args.skip_invalid else None
     suites = resolve_suites(world_args, data_dir=args.data, skipped=skipped)
     gains = _planner_params(args)
+    overwrite = args.force or _resuming(args)
     if is_writer():  # with several processes, process 0 alone prints and writes
-        _check_outputs(args.force, args.json, args.plot, args.csv)
+        _check_outputs(overwrite, args.json, args.plot, args.csv)
     cfg = _config(args.max_time, record=False, settings=args.settings)
     cfg = dataclasses.replace(cfg, planner=args.planner)
     suites = _check_settings(suites, cfg, gains, skipped)
@@ -798,10 +799,10 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         _plot_sample(suites, report, gains, cfg, args.plot)
         print(f"wrote {args.plot}", file=out)
     if args.json is not None:
-        write_json_atomic(report, args.json, force=args.force)
+        write_json_atomic(report, args.json, force=overwrite)
         print(f"wrote {args.json}", file=out)
     if args.csv is not None:
-        write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=args.force)
+        write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=overwrite)
         print(f"wrote {args.csv}", file=out)
     if journal is not None:
         journal.finish()
@@ -833,6 +834,16 @@ def _check_settings(suites, cfg: SimConfig, gains: Gains, skipped: list | None):
             raise WorldError(suite.label, "(worlds)", "names no valid worlds (every one was skipped)")
         kept.append(dataclasses.replace(suite, specs=tuple(specs)))
     return kept
+
+
+def _resuming(args: argparse.Namespace) -> bool:
+    """``--resume`` with a journal beside the output: the run stopped after some or all of its outputs were
+    written (before the journal was deleted), and writing them again from the journal gives the same bytes;
+    the journal's fingerprint still has to match the run (``_open_journal``)."""
+    from turnpoint_jax.journal import journal_path
+
+    output = args.json if args.json is not None else args.csv
+    return bool(args.resume) and output is not None and journal_path(output).exists()
 
 
 def _open_journal(args: argparse.Namespace, suites, gains: Gains, cfg: SimConfig):
