@@ -17,8 +17,11 @@ import numpy as np
 import pytest
 
 from turnpoint_jax import cli
+from turnpoint_jax.control import control_law, error_dynamics, lyapunov, lyapunov_derivative
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.raycast import raycast
+from turnpoint_jax.robot import braking_speed, free_travel
+from turnpoint_jax.rollout import init_state, step
 from turnpoint_jax.turning_point import (
     corridor_free,
     heading_side_ok,
@@ -81,7 +84,13 @@ GUARD = dataclasses.replace(PAPER, side_guard=0.1)
 
 def test_paper_settings_turn_every_margin_off():
     cfg = SimConfig.paper_settings(max_time=7.0)
-    assert cfg.settings() == {"passage_margin": None, "corridor_margin": 0.0, "side_guard": None}
+    assert cfg.settings() == {
+        "passage_margin": None,
+        "corridor_margin": 0.0,
+        "side_guard": None,
+        "clearance_brake": None,
+        "body_clearance": None,
+    }
     assert cfg.max_time == 7.0
     assert SimConfig().with_settings("paper") == SimConfig.paper_settings()
     assert PAPER.with_settings("default") == SimConfig()
@@ -109,7 +118,9 @@ def test_parse_settings_overrides_the_paper_set(text, changes):
 
 
 def test_parse_settings_off_restores_the_paper_value():
-    values = parse_settings("default,side_guard=off,corridor_margin=off,passage_margin=off")
+    values = parse_settings(
+        "default,side_guard=off,corridor_margin=off,passage_margin=off,clearance_brake=off,body_clearance=off"
+    )
     assert values == PAPER_SETTINGS
 
 
@@ -283,3 +294,159 @@ def test_side_guard_leaves_far_candidates_alone():
     pose = jnp.array([1.0, 1.0, math.pi / 2])
     keep = heading_side_ok(pose, jnp.array([[0.7, 1.2], [0.7, 1.2]]), jnp.array([1, -1]), GAINS, GUARD)
     assert np.asarray(keep).tolist() == [True, False]
+
+
+# ---------------------------------------------------------------------------------------------
+# Body clearance of the path to the turning point (B2 checks corners nearer than the candidate only).
+
+# Wall W1 at x = 3 from y = -2 up to 0.5: its top return is beam 9 deg, P = (3, 3 tan 9) = (3, 0.4752),
+# the last point of its group, passed on the robot's right (side -1). The tangent to its DRC leaves at
+# 9 + asin(0.4 / |P|) = 16.57 deg and ends at T = (2.8855, 0.8585), 3.0105 m away. W2 starts 3.3 m out
+# on the 16.8 deg ray; its first return, beam 17 deg at Q = (3.1650, 0.9676), is 0.519 m from P (a new
+# group, a free segment wider than the robot), farther from the robot than P (B2 ignores it), 0.300 m
+# from T (within radius + 0.1 of the path's end) and 0.12 m outside the DRC the robot's centre follows.
+BODY_WALLS = [[(3.0, -2.0), (3.0, 0.5)], [(3.1592, 0.9538), (3.6, 2.0)]]
+BODY_GOAL = (6.0, 1.0)
+BODY = dataclasses.replace(PAPER, body_clearance=0.1)
+
+
+def tangent_end(point, side, rd=0.4):
+    """Plain numpy: the DRC tangent point from the origin, leaving ``point`` on ``side``."""
+    d = float(np.hypot(*point))
+    heading = math.atan2(point[1], point[0]) - side * math.asin(rd / d)
+    reach = math.sqrt(d * d - rd * rd)
+    return reach * np.array([math.cos(heading), math.sin(heading)])
+
+
+def segment_distance(p, a, b):
+    ab = b - a
+    t = np.clip(((p - a) @ ab) / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def test_paper_path_test_keeps_a_turning_point_whose_path_grazes_an_obstacle_behind_it():
+    tp = decide(PAPER, BODY_GOAL, BODY_WALLS)
+    assert int(tp.mode) == MODE_TURNING
+    top = np.array([3.0, 3.0 * tan_deg(9)])
+    np.testing.assert_allclose(tp.point, top, atol=1e-4)
+    assert int(tp.side) == -1
+    end = tangent_end(top, -1)
+    np.testing.assert_allclose(end, (2.8855, 0.8585), atol=1e-3)
+    # W2's first return lies within the robot's radius plus 0.1 m of that path.
+    _, _, scan, _, _ = scene(BODY_GOAL, BODY_WALLS)
+    pts = np.asarray(scan.points)[np.asarray(scan.hit)]
+    w2 = pts[pts[:, 1] > 0.9]  # W1 ends at y = 0.5
+    q = beam_hit(17.0, *BODY_WALLS[1])
+    np.testing.assert_allclose(w2[0], q, atol=1e-4)
+    assert 0.29 < segment_distance(w2, np.zeros(2), end).min() < 0.35
+
+
+def test_body_clearance_takes_a_turning_point_whose_path_clears_the_scan():
+    tp = decide(BODY, BODY_GOAL, BODY_WALLS)
+    assert int(tp.mode) == MODE_TURNING
+    point = np.asarray(tp.point, np.float64)
+    assert np.linalg.norm(point - (3.0, 3.0 * tan_deg(9))) > 0.1  # not W1's top any more
+    # Independent check: no return ahead of the robot, farther than R_D from the new turning point, comes
+    # within 0.35 m of the straight path to its tangent point.
+    end = tangent_end(point, int(tp.side))
+    _, _, scan, _, _ = scene(BODY_GOAL, BODY_WALLS)
+    pts = np.asarray(scan.points, np.float64)[np.asarray(scan.hit)]
+    keep = (pts @ end > 0.0) & (np.linalg.norm(pts - point, axis=1) >= 0.4)
+    assert segment_distance(pts[keep], np.zeros(2), end).min() >= 0.35
+
+
+def test_body_clearance_leaves_a_clear_path_alone():
+    # Without W2 the path to W1's top is clear: the same decision as printed.
+    walls = BODY_WALLS[:1]
+    paper, body = decide(PAPER, BODY_GOAL, walls), decide(BODY, BODY_GOAL, walls)
+    np.testing.assert_allclose(body.point, paper.point)
+    assert int(body.side) == int(paper.side) and int(body.mode) == int(paper.mode) == MODE_TURNING
+
+
+# ---------------------------------------------------------------------------------------------
+# Clearance brake: the control law's v capped so the robot can stop before the scan.
+
+
+def test_free_travel_straight_and_arc():
+    pose = jnp.zeros(3)
+    pts = jnp.array([[1.0, 0.1], [1.0, 0.5], [-0.1, 0.2], [0.1, 0.2]])
+
+    def travel(v, w, mask, reach=0.3):
+        return float(free_travel(pose, jnp.float32(v), jnp.float32(w), pts, jnp.array(mask), reach))
+
+    # Straight: contact when the centre is sqrt(0.3^2 - 0.1^2) short of the point's foot at x = 1.
+    assert travel(0.3, 0.0, [True, False, False, False]) == pytest.approx(1.0 - math.sqrt(0.08), abs=1e-5)
+    assert math.isinf(travel(0.3, 0.0, [False, True, False, False]))  # 0.5 m to the side: never met
+    # Inside the disc already: blocks only ahead of the robot.
+    assert math.isinf(travel(0.3, 0.0, [False, False, True, False]))
+    assert travel(0.3, 0.0, [False, False, False, True]) == 0.0
+    # Left turn of radius 1 about (0, 1): the point (1, 1) lies on the arc a quarter turn on; the disc meets
+    # it a chord of 0.3 earlier, an angle of 2 asin(0.15).
+    one = jnp.array([[1.0, 1.0]])
+    arc = float(free_travel(pose, jnp.float32(0.3), jnp.float32(0.3), one, jnp.array([True]), 0.3))
+    assert arc == pytest.approx(math.pi / 2 - 2 * math.asin(0.15), abs=1e-5)
+    # Mirrored: a right turn meets the mirrored point the same way, and misses the original one.
+    right = float(
+        free_travel(
+            pose, jnp.float32(0.3), jnp.float32(-0.3), -one * jnp.array([-1.0, 1.0]), jnp.array([True]), 0.3
+        )
+    )
+    assert right == pytest.approx(arc, abs=1e-5)
+    assert math.isinf(
+        float(free_travel(pose, jnp.float32(0.3), jnp.float32(-0.3), one, jnp.array([True]), 0.3))
+    )
+
+
+@pytest.mark.parametrize("free", [0.0, 0.01, 0.05, 0.12, 0.3])
+def test_braking_speed_stops_within_the_free_travel(free):
+    a_max, dt = 0.5, 0.05
+    v = float(braking_speed(jnp.float32(free), a_max, dt))
+    assert v >= 0.0
+    # One period at v, then braking at a_max: exactly the free travel.
+    assert v * dt + v * v / (2 * a_max) == pytest.approx(free, abs=1e-5)
+
+
+def test_capped_law_keeps_eq7_plus_the_cap_term():
+    # Lyapunov derivative along the error dynamics with v lowered by delta >= 0: Eq. 7 + delta e1.
+    gains = Gains.paper_dm()
+    e = jnp.array([[0.3, -0.2, 0.4], [-0.1, 0.3, -1.0], [0.05, 0.0, 2.0]])
+    v_nv, w_nv = jnp.float32(0.3), jnp.float32(0.2)
+    v, w = control_law(e, v_nv, w_nv, gains)
+    delta = jnp.array([0.1, 0.0, 0.25])
+    grad = jax.vmap(jax.grad(lambda x: lyapunov(x, gains)))(e)
+    dv = jnp.sum(grad * error_dynamics(e, v - delta, w, v_nv, w_nv), axis=-1)
+    expected = lyapunov_derivative(e, v_nv, gains) + delta * e[:, 0]
+    np.testing.assert_allclose(dv, expected, rtol=1e-5, atol=1e-6)
+
+
+def _drive(cfg, steps=120):
+    # A wall 0.2 m in front of the robot's body (x = 0.45, y in [-3, 0.6]), the robot at Vmax towards it,
+    # the goal (3, 0) behind it: the turning point is the wall's top end, a sharp left turn away.
+    spec = world_from_dict(
+        {
+            "name": "t",
+            "bounds": FAR,
+            "start": [0.0, 0.0, 0.0],
+            "goal": [3.0, 0.0],
+            "walls": [[[0.45, -3.0], [0.45, 0.6]]],
+        }
+    )
+    world = to_world(spec, segment_capacity=16, circle_capacity=1)
+    state = init_state(world, jax.random.PRNGKey(0))._replace(v=jnp.float32(0.33))
+    advance = jax.jit(lambda s: step(s, world, Gains.paper_dm(), cfg)[0])
+    for _ in range(steps):
+        state = advance(state)
+    return state
+
+
+def test_paper_robot_at_speed_meets_a_near_wall():
+    state = _drive(PAPER)
+    # Braking from 0.33 m/s takes 0.11 m; turning away at |w| <= 1.5 rad/s does not clear 0.2 m.
+    assert bool(state.collided)
+
+
+def test_clearance_brake_stops_short_and_turns_away():
+    state = _drive(dataclasses.replace(PAPER, clearance_brake=0.05))
+    assert not bool(state.collided)
+    assert float(state.min_clearance) > 0.0
+    assert float(state.pose[1]) > 0.6  # past the wall's top end

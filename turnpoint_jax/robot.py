@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax import Array
 
-from turnpoint_jax.geometry import point_segment_distance, safe_norm, wrap_angle
+from turnpoint_jax.geometry import point_segment_distance, safe_atan2, safe_norm, safe_sqrt, wrap_angle
 from turnpoint_jax.types import SimConfig, World
 
 
@@ -41,3 +41,59 @@ def clearance(position: Array, world: World, radius: float) -> Array:
     circ = safe_norm(position - world.circles[:, :2]) - world.circles[:, 2]
     circ = jnp.where(world.circle_valid, circ, jnp.inf)
     return jnp.minimum(jnp.min(seg), jnp.min(circ)) - radius
+
+
+def free_travel(pose: Array, v: Array, w: Array, points: Array, valid: Array, reach: float) -> Array:
+    """[m] how far the robot can drive along the arc of the command (v, w) before a disc meets a point.
+
+    The disc has radius ``reach`` (the robot's radius plus a margin) and moves along the arc of curvature
+    w / v from ``pose`` (a straight line for a curvature below 1/20 m^-1). A point already inside the disc
+    blocks (0 m) only if it lies ahead of the robot, where driving on brings it closer; one beside or
+    behind does not. Arcs are followed for one half turn at most.
+
+    Args:
+      pose: (3,) [m, m, rad] robot pose.
+      v: () [m/s] commanded linear speed (>= 0).
+      w: () [rad/s] commanded angular speed.
+      points: (N, 2) [m] obstacle points (a scan's returns).
+      valid: (N,) bool, which points count.
+      reach: [m] radius of the disc that must stay clear of the points.
+
+    Returns:
+      () [m] the free travel, ``inf`` when no point is met.
+    """
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    rel = points - pose[:2]
+    x = c * rel[:, 0] + s * rel[:, 1]  # ahead of the robot
+    y = -s * rel[:, 0] + c * rel[:, 1]  # to its left
+    kappa = w / jnp.maximum(v, 1e-3)
+    left = kappa >= 0.0
+    y = jnp.where(left, y, -y)  # mirror a right turn into a left one
+    k = jnp.abs(kappa)
+    rho2 = reach * reach
+    inside = x * x + y * y < rho2
+    # Straight: the disc's centre passes the point's foot at x; contact |y| < reach before it.
+    half = safe_sqrt(rho2 - y * y)
+    straight = jnp.where((jnp.abs(y) < reach) & (x - half >= 0.0), x - half, jnp.inf)
+    # Arc of radius R = 1/k about (0, R): the centre is at angle theta along it, at distance
+    # sqrt(R^2 + d^2 - 2 R d cos(theta - theta_p)) from the point, d and theta_p its polar coordinates.
+    radius = 1.0 / jnp.maximum(k, 1.0 / 20.0)
+    d = safe_norm(jnp.stack([x, y - radius], axis=-1))
+    theta_p = jnp.mod(safe_atan2(x, radius - y), 2.0 * jnp.pi)
+    cos_half = (radius * radius + d * d - rho2) / jnp.maximum(2.0 * radius * d, 1e-9)
+    meets = cos_half < 1.0
+    width = jnp.arccos(jnp.clip(cos_half, -1.0, 1.0))
+    first = theta_p - width  # first contact angle (the point outside the disc now: first > 0)
+    arc = jnp.where(meets & (first >= 0.0) & (first <= jnp.pi), radius * first, jnp.inf)
+    travel = jnp.where(k < 1.0 / 20.0, straight, arc)
+    travel = jnp.where(inside, jnp.where(x > 0.0, 0.0, jnp.inf), travel)
+    return jnp.min(jnp.where(valid, travel, jnp.inf))
+
+
+def braking_speed(free: Array, a_max: float, dt: float) -> Array:
+    """[m/s] the highest speed from which braking at ``a_max`` stops within ``free`` [m], one period late.
+
+    Solves v dt + v^2 / (2 a_max) = free for v >= 0 (0 when ``free`` <= 0, ``inf`` stays ``inf``).
+    """
+    free = jnp.where(jnp.isfinite(free), jnp.maximum(free, 0.0), 1e4)
+    return a_max * (safe_sqrt(dt * dt + 2.0 * free / a_max) - dt)

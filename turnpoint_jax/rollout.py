@@ -22,7 +22,7 @@ from turnpoint_jax.control import control_law, lyapunov, tracking_error
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.geometry import safe_atan2, safe_norm
 from turnpoint_jax.raycast import raycast
-from turnpoint_jax.robot import clearance, integrate, saturate
+from turnpoint_jax.robot import braking_speed, clearance, free_travel, integrate, saturate
 from turnpoint_jax.turning_point import drc_tangent, search
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
@@ -69,6 +69,19 @@ def plan(pose: Array, memory: Array, scan: Scan, world: World, gains: Gains, cfg
     v_nv = next_linear_velocity(safe_norm(pose[:2] - world.start[:2]), safe_norm(to_goal), d_ct, gains)
     w_nv = next_angular_velocity(v_nv, inside & ~straight, tp.side, gains)
     return Plan(via, v_nv, w_nv, tp.point, tp.side, tp.mode, tp.memory)
+
+
+def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: SimConfig) -> Array:
+    """[m/s] the clearance brake's speed limit (``cfg.clearance_brake`` set): stop before the scan.
+
+    The robot's disc, grown by ``cfg.clearance_brake``, driven along the arc of the command
+    (``robot.free_travel``), meets the first scan return after some free travel; the limit is the speed
+    from which braking at ``cfg.a_max`` stops within it (``robot.braking_speed``). It caps the control
+    law's v only: w is left as the law gives it, so a robot whose way ahead is blocked turns in place,
+    which a disc can always do, until the via pose's heading leads clear.
+    """
+    free = free_travel(pose, v_cmd, w_cmd, scan.points, scan.hit, cfg.radius + cfg.clearance_brake)
+    return braking_speed(free, cfg.a_max, cfg.dt)
 
 
 def init_state(world: World, key: Array) -> SimState:
@@ -119,6 +132,8 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
         p = plan(state.pose, state.memory, scan, world, gains, cfg)
         e = tracking_error(state.pose, p.via)
         v_cmd, w_cmd = control_law(e, p.v_nv, p.w_nv, gains)
+        if cfg.clearance_brake is not None:
+            v_cmd = jnp.minimum(v_cmd, clearance_speed(state.pose, v_cmd, w_cmd, scan, cfg))
     else:
         v_cmd, w_cmd = baseline_command(
             cfg.planner, state.pose, state.v, state.w, scan, world.goal, gains, cfg

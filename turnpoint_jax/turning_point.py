@@ -337,6 +337,33 @@ def path_test(
     return jax.lax.fori_loop(0, cfg.path_test_iterations, body, (target, target_beam, side))
 
 
+def path_clear(pose: Array, point: Array, side: Array, scan: Scan, gains: Gains, cfg: SimConfig) -> Array:
+    """Body-clearance test of a turning point (``cfg.body_clearance`` set): () bool, the path is clear.
+
+    B2 keeps R_D between the straight path to the DRC tangent point and the corners nearer than the
+    turning point, but the robot's body is not a point and an obstacle's face between two corners, or a
+    corner a little beyond the turning point, can come closer. The path is clear when no scan return
+    ahead of the robot lies within radius + ``cfg.body_clearance`` of the segment from the robot to the
+    tangent point, returns within R_D of the turning point (the obstacle being rounded, which the DRC
+    itself keeps away) excepted. On or inside the DRC the path is the circle and the test passes.
+
+    Args:
+      pose: (3,) [m, m, rad] robot pose.
+      point: (2,) [m] turning point after B2.
+      side: () int32 its passing side.
+      scan: this step's scan.
+      gains: for R_D.
+      cfg: static configuration.
+    """
+    via, inside = drc_tangent(pose, point, side, gains.RD)
+    path = via[:2] - pose[:2]
+    rel = scan.points - pose[:2]
+    near_path = point_segment_distance(scan.points, pose[:2], via[:2]) < cfg.radius + cfg.body_clearance
+    rounded = safe_norm(scan.points - point) < gains.RD
+    blocked = scan.hit & near_path & (dot(rel, path) > 0.0) & ~rounded
+    return inside | ~jnp.any(blocked)
+
+
 def _quantise(length: Array) -> Array:
     """Lengths as int32 multiples of _TIE (exact ties for lengths equal to within rounding)."""
     return jnp.round(jnp.minimum(length, 1e5) / _TIE).astype(jnp.int32)
@@ -394,8 +421,20 @@ def search(
     )
     accept = live & ~narrow
     found = jnp.any(accept)
-    pick = jnp.where(found, tries[jnp.argmax(accept)], 0)
-    point, _, side = path_test(pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg)
+    if cfg.body_clearance is None:
+        pick = jnp.where(found, tries[jnp.argmax(accept)], 0)
+        point, _, side = path_test(
+            pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg
+        )
+    else:
+        # B2 for every tried candidate, then the first whose path clears the scan; if none does, the
+        # first accepted one, as printed.
+        points, _, sides = jax.vmap(
+            lambda t: path_test(pose, cand.points[t], cand.beam[t], cand.side[t], corners, gains, cfg)
+        )(tries)
+        clear = jax.vmap(lambda q, s: path_clear(pose, q, s, scan, gains, cfg))(points, sides)
+        first = jnp.where(jnp.any(accept & clear), jnp.argmax(accept & clear), jnp.argmax(accept))
+        point, side = points[first], sides[first]
 
     # Local minimum: the extreme returned points, on the remembered side once one is chosen.
     k = scan.hit.shape[0]

@@ -132,6 +132,8 @@ class SimConfig:
     passage_margin: float | None = 0.1  # [m] A3/B1 need R_D + radius + this (None: the diameter)
     corridor_margin: float = 0.05  # [m] straight corridor half-width: radius + this
     side_guard: float | None = 0.25  # [m] candidates within R_D + this must lie on their side of the heading
+    clearance_brake: float | None = None  # [m] cap v so the disc + this stops before a scan point (None: off)
+    body_clearance: float | None = 0.05  # [m] a turning point's path must clear the scan by radius + this
     # Rollout.
     record: bool = False  # keep per-step records (pose, speeds, mode, turning point)
     chunk_steps: int = 100  # evaluation steps between early-exit checks (no-gradient rollouts)
@@ -163,7 +165,13 @@ class SimConfig:
 
 
 #: The planner margins (METHOD.md 9.3, docs/margins.md) with the values that turn them off.
-PAPER_SETTINGS: dict[str, float | None] = {"passage_margin": None, "corridor_margin": 0.0, "side_guard": None}
+PAPER_SETTINGS: dict[str, float | None] = {
+    "passage_margin": None,
+    "corridor_margin": 0.0,
+    "side_guard": None,
+    "clearance_brake": None,
+    "body_clearance": None,
+}
 #: Named sets of planner margins: "default" holds ``SimConfig``'s own defaults.
 SETTINGS: dict[str, dict[str, float | None]] = {
     "paper": PAPER_SETTINGS,
