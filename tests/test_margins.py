@@ -29,7 +29,15 @@ from turnpoint_jax.turning_point import (
     passage_width,
     search,
 )
-from turnpoint_jax.types import MODE_STRAIGHT, MODE_TURNING, PAPER_SETTINGS, SETTINGS, Gains, SimConfig
+from turnpoint_jax.types import (
+    MODE_LOCAL_MINIMUM,
+    MODE_STRAIGHT,
+    MODE_TURNING,
+    PAPER_SETTINGS,
+    SETTINGS,
+    Gains,
+    SimConfig,
+)
 from turnpoint_jax.world import to_world, world_from_dict
 
 GAINS = Gains.paper()  # R_D = 0.4 m, the only gain the search reads
@@ -90,6 +98,7 @@ def test_paper_settings_turn_every_margin_off():
         "side_guard": None,
         "clearance_brake": None,
         "body_clearance": None,
+        "minimum_patience": None,
     }
     assert cfg.max_time == 7.0
     assert SimConfig().with_settings("paper") == SimConfig.paper_settings()
@@ -120,8 +129,10 @@ def test_parse_settings_overrides_the_paper_set(text, changes):
 def test_parse_settings_off_restores_the_paper_value():
     values = parse_settings(
         "default,side_guard=off,corridor_margin=off,passage_margin=off,clearance_brake=off,body_clearance=off"
+        ",minimum_patience=off"
     )
     assert values == PAPER_SETTINGS
+    assert parse_settings("default,minimum_patience=10")["minimum_patience"] == 10.0
 
 
 @pytest.mark.parametrize(
@@ -133,6 +144,7 @@ def test_parse_settings_off_restores_the_paper_value():
         ("default,side_guard=-0.1", "side_guard"),
         ("default,corridor_margin=nan", "corridor_margin"),
         ("default,corridor_margin=wide", "corridor_margin"),
+        ("default,minimum_patience=-1", "minimum_patience: expected seconds"),
     ],
 )
 def test_parse_settings_rejects(text, message):
@@ -450,3 +462,68 @@ def test_clearance_brake_stops_short_and_turns_away():
     assert not bool(state.collided)
     assert float(state.min_clearance) > 0.0
     assert float(state.pose[1]) > 0.6  # past the wall's top end
+
+
+# ---------------------------------------------------------------------------------------------
+# The weight method's remembered side flipped after a stall (minimum_patience).
+
+# A pocket open behind the robot: walls at y = -0.38 and y = 0.8 from x = -1 to 0.8, closed at x = 0.8;
+# the goal (5, 0) beyond it. Every beam returns a point on one connected group: no free segment, a local
+# minimum. The scan's end points are the hits of the edge beams (-90 and +90 degrees): p_re = (0, -0.38)
+# on the robot's right, inside its DRC (R_D = 0.4 m), and p_le = (0, 0.8).
+_POCKET = [[[-1.0, -0.38], [0.8, -0.38]], [[0.8, -0.38], [0.8, 0.8]], [[0.8, 0.8], [-1.0, 0.8]]]
+_PATIENCE = 1.0  # [s]: 20 steps of 0.05 s
+_step = jax.jit(step, static_argnames="cfg")
+
+
+def _pocket_step(cfg, stall, progress_distance=5.0, memory=-1):
+    spec = world_from_dict(
+        {"name": "t", "bounds": FAR, "start": [0.0, 0.0, 0.0], "goal": [5.0, 0.0], "walls": _POCKET}
+    )
+    world = to_world(spec, segment_capacity=16, circle_capacity=1)
+    state = init_state(world, jax.random.PRNGKey(0))._replace(
+        memory=jnp.int32(memory),
+        stall_steps=jnp.int32(stall),
+        progress_distance=jnp.float32(progress_distance),
+    )
+    return _step(state, world, Gains.paper_dm(), cfg=cfg)
+
+
+@pytest.mark.parametrize("stall", [0, 19])
+def test_patience_keeps_the_remembered_side_until_it_runs_out(stall):
+    cfg = SimConfig(minimum_patience=_PATIENCE)
+    new, rec = _pocket_step(cfg, stall)
+    assert int(rec.mode) == MODE_LOCAL_MINIMUM
+    np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)  # p_re, RIGHT
+    assert int(new.memory) == -1
+    # The robot, starting at rest, moves at most a_max dt * dt = 1.25 mm: nowhere near 5 cm nearer the goal.
+    assert int(new.stall_steps) == stall + 1
+    assert float(new.progress_distance) == 5.0
+
+
+def test_patience_flips_the_remembered_side_after_a_stall():
+    cfg = SimConfig(minimum_patience=_PATIENCE)
+    new, rec = _pocket_step(cfg, stall=20)
+    assert int(rec.mode) == MODE_LOCAL_MINIMUM
+    np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, 0.8], atol=1e-5)  # p_le, LEFT
+    assert int(new.memory) == 1
+    # The count restarts from the robot's distance to the goal after the step.
+    assert int(new.stall_steps) == 0
+    expected = math.hypot(5.0 - float(new.pose[0]), float(new.pose[1]))
+    assert float(new.progress_distance) == pytest.approx(expected, abs=1e-5)
+
+
+def test_patience_restarts_on_progress_and_is_off_as_printed():
+    cfg = SimConfig(minimum_patience=_PATIENCE)
+    # 5 m from the goal against 5.1 m to beat: progress, the count restarts.
+    new, _ = _pocket_step(cfg, stall=10, progress_distance=5.1)
+    assert int(new.stall_steps) == 0 and int(new.memory) == -1
+    # No side remembered yet: nothing to flip; the local minimum picks the cheaper end, p_re
+    # (0.38 + |(5, 0.38)| = 5.39 m against 0.8 + |(5, -0.8)| = 5.86 m).
+    new, rec = _pocket_step(cfg, stall=30, memory=0)
+    np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)
+    assert int(new.memory) == -1
+    # Off (the paper value): the side is kept however long the stall, and the count is not kept.
+    new, rec = _pocket_step(SimConfig(minimum_patience=None), stall=30)
+    np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)
+    assert int(new.memory) == -1 and int(new.stall_steps) == 30

@@ -82,7 +82,12 @@ def free_travel(pose: Array, v: Array, w: Array, points: Array, valid: Array, re
     theta_p = jnp.mod(safe_atan2(x, radius - y), 2.0 * jnp.pi)
     cos_half = (radius * radius + d * d - rho2) / jnp.maximum(2.0 * radius * d, 1e-9)
     meets = cos_half < 1.0
-    width = jnp.arccos(jnp.clip(cos_half, -1.0, 1.0))
+    # arccos(clip(cos_half, -1, 1)) with a finite gradient at the clip (double where): arccos' is infinite
+    # at +-1, and a zero cotangent times it is NaN.
+    inner = jnp.abs(cos_half) < 1.0
+    width = jnp.where(
+        inner, jnp.arccos(jnp.where(inner, cos_half, 0.0)), jnp.where(cos_half >= 1.0, 0.0, jnp.pi)
+    )
     first = theta_p - width  # first contact angle (the point outside the disc now: first > 0)
     arc = jnp.where(meets & (first >= 0.0) & (first <= jnp.pi), radius * first, jnp.inf)
     travel = jnp.where(k < 1.0 / 20.0, straight, arc)

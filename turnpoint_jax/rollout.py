@@ -39,6 +39,7 @@ from turnpoint_jax.types import (
 from turnpoint_jax.velocity import next_angular_velocity, next_linear_velocity
 
 _SAME_POINT = 0.05  # [m] a turning point this close to the last one is the same one
+_PROGRESS = 0.05  # [m] getting this much nearer the goal is progress (``minimum_patience``)
 
 #: Times ``simulate`` was traced, per static configuration (for compile-once checks).
 TRACE_COUNT: collections.Counter = collections.Counter()
@@ -107,8 +108,53 @@ def init_state(world: World, key: Array) -> SimState:
         escapes=izero,
         turning_points=izero,
         last_turning_point=jnp.full((2,), jnp.inf, world.start.dtype),
+        stall_steps=izero,
+        progress_distance=jnp.full((), jnp.inf, world.start.dtype),
         key=key,
     )
+
+
+def patience_memory(state: SimState, cfg: SimConfig) -> tuple[Array, Array]:
+    """The remembered side the search gets this step (``cfg.minimum_patience`` set), and () bool: flipped.
+
+    The weight method keeps one side for every later local minimum. In clutter that side can lead
+    nowhere: typically the scan's end point is beside the robot, on its DRC, and passing it on the
+    remembered side would take a reversal, so the robot turns in place, the end point turning with it,
+    for the rest of the horizon. After ``minimum_patience`` seconds with a side remembered and no
+    progress (the robot ``_PROGRESS`` nearer the goal than when the count last restarted), the
+    remembered side is flipped and the count restarts (``patience_update``).
+
+    Args:
+      state: the rollout's state before the step (``memory`` () int32, ``stall_steps`` () int32).
+      cfg: static configuration, ``minimum_patience`` [s] set.
+
+    Returns:
+      (memory () int32 for the search, flipped () bool).
+    """
+    patience = max(1, int(round(cfg.minimum_patience / cfg.dt)))
+    flip = (state.memory != 0) & (state.stall_steps >= patience)
+    return jnp.where(flip, -state.memory, state.memory).astype(jnp.int32), flip
+
+
+def patience_update(
+    state: SimState, pose: Array, goal: Array, memory: Array, flipped: Array
+) -> tuple[Array, Array]:
+    """(stall_steps, progress_distance) after a step that ended at ``pose`` with ``memory`` remembered.
+
+    The count restarts, from the robot's distance to the goal now, on progress, on a flip and while no
+    side is remembered; otherwise it grows by one step.
+
+    Args:
+      state: the state before the step (``stall_steps`` () int32, ``progress_distance`` () [m]).
+      pose: (3,) [m, m, rad] pose after the step.
+      goal: (2,) [m] goal position.
+      memory: () int32 remembered side after the search (0: none).
+      flipped: () bool, ``patience_memory`` flipped the side this step.
+    """
+    d = safe_norm(pose[:2] - goal)
+    restart = (d < state.progress_distance - _PROGRESS) | flipped | (memory == 0)
+    stall = jnp.where(restart, 0, state.stall_steps + 1).astype(jnp.int32)
+    return stall, jnp.where(restart, d, state.progress_distance).astype(state.progress_distance.dtype)
 
 
 def _baseline_plan(pose: Array, goal: Array, v_cmd: Array) -> Plan:
@@ -128,8 +174,11 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
     """
     key, noise_key = jax.random.split(state.key)
     scan = raycast(state.pose, world, cfg, noise_key if cfg.range_noise_std > 0.0 else None)
+    memory, flipped = state.memory, jnp.array(False)
+    if cfg.planner == "tps" and cfg.minimum_patience is not None:
+        memory, flipped = patience_memory(state, cfg)
     if cfg.planner == "tps":
-        p = plan(state.pose, state.memory, scan, world, gains, cfg)
+        p = plan(state.pose, memory, scan, world, gains, cfg)
         e = tracking_error(state.pose, p.via)
         v_cmd, w_cmd = control_law(e, p.v_nv, p.w_nv, gains)
         if cfg.clearance_brake is not None:
@@ -152,6 +201,9 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
     escaped = (state.memory != 0) & (p.memory == 0)
     avoiding = p.mode != MODE_STRAIGHT
     new_point = avoiding & ~(safe_norm(p.turning_point - state.last_turning_point) <= _SAME_POINT)
+    stall, progress_distance = state.stall_steps, state.progress_distance
+    if cfg.planner == "tps" and cfg.minimum_patience is not None:
+        stall, progress_distance = patience_update(state, pose, world.goal, p.memory, flipped)
     new = SimState(
         pose=pose,
         v=v,
@@ -171,6 +223,8 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
         escapes=state.escapes + escaped,
         turning_points=state.turning_points + new_point,
         last_turning_point=jnp.where(avoiding, p.turning_point, state.last_turning_point),
+        stall_steps=stall,
+        progress_distance=progress_distance,
         key=key,
     )
     # A finished rollout stays as it ended.

@@ -463,8 +463,9 @@ def parse_settings(text: str) -> dict[str, float | None]:
     """Planner margins named on a command line (``--settings``).
 
     ``text`` is a set name, "paper" (every margin off, the method as printed) or "default" (``SimConfig``'s
-    defaults), optionally followed by ",FIELD=VALUE" overrides of single margins, VALUE in metres or "off"
-    (the field's paper value): ``default,side_guard=off`` or ``paper,corridor_margin=0.05``.
+    defaults), optionally followed by ",FIELD=VALUE" overrides of single margins, VALUE in metres
+    (seconds for ``minimum_patience``) or "off" (the field's paper value): ``default,side_guard=off`` or
+    ``paper,corridor_margin=0.05``.
 
     Returns:
       ``{field: value}`` for every margin field, for ``dataclasses.replace(cfg, **...)``.
@@ -495,6 +496,7 @@ def parse_settings(text: str) -> dict[str, float | None]:
         except ValueError:
             value = math.nan
         if not math.isfinite(value) or value < 0.0:
-            raise ValueError(f"{field}: expected metres >= 0 or 'off', got {raw!r}")
+            unit = "seconds" if field == "minimum_patience" else "metres"
+            raise ValueError(f"{field}: expected {unit} >= 0 or 'off', got {raw!r}")
         values[field] = value
     return values

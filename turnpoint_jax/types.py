@@ -132,8 +132,9 @@ class SimConfig:
     passage_margin: float | None = 0.1  # [m] A3/B1 need R_D + radius + this (None: the diameter)
     corridor_margin: float = 0.05  # [m] straight corridor half-width: radius + this
     side_guard: float | None = 0.25  # [m] candidates within R_D + this must lie on their side of the heading
-    clearance_brake: float | None = None  # [m] cap v so the disc + this stops before a scan point (None: off)
+    clearance_brake: float | None = 0.05  # [m] cap v so the disc + this stops before a scan point (None: off)
     body_clearance: float | None = 0.05  # [m] a turning point's path must clear the scan by radius + this
+    minimum_patience: float | None = 10.0  # [s] flip the remembered side after this long without progress
     # Rollout.
     record: bool = False  # keep per-step records (pose, speeds, mode, turning point)
     chunk_steps: int = 100  # evaluation steps between early-exit checks (no-gradient rollouts)
@@ -171,6 +172,7 @@ PAPER_SETTINGS: dict[str, float | None] = {
     "side_guard": None,
     "clearance_brake": None,
     "body_clearance": None,
+    "minimum_patience": None,
 }
 #: Named sets of planner margins: "default" holds ``SimConfig``'s own defaults.
 SETTINGS: dict[str, dict[str, float | None]] = {
@@ -227,6 +229,8 @@ class SimState(NamedTuple):
     escapes: Array  # () int32 times a remembered local-minimum side was released (corridor free again)
     turning_points: Array  # () int32 turning points used (a new one: more than 5 cm from the last)
     last_turning_point: Array  # (2,) [m] the turning point of the last non-straight step
+    stall_steps: Array  # () int32 steps with a remembered side and no progress (``minimum_patience``)
+    progress_distance: Array  # () [m] distance to the goal to beat for progress (``minimum_patience``)
     key: Array  # PRNG key for range noise
 
 
