@@ -120,8 +120,9 @@ def test_drc_tangent_matches_the_tangent_geometry_and_has_finite_gradients():
             assert np.sign(heading[0] * to_centre[1] - heading[1] * to_centre[0]) == side  # centre on `side`
     # Gradients are finite inside, on and outside the circle (the square root and arcsin at its edge).
     for centre in ([0.2, 0.1], [0.4, 0.0], [1.5, 0.3]):
+        c = jnp.asarray(centre, jnp.float32)
 
-        def via_sum(p, c=jnp.asarray(centre, jnp.float32)):
+        def via_sum(p, c=c):
             return jnp.sum(core_drc_tangent(p, c, jnp.int32(1), jnp.float32(0.4))[0])
 
         grad = jax.grad(via_sum)(jnp.zeros(3, jnp.float32))
