@@ -3,5 +3,6 @@
 ``optimise.params`` (bounded parameterisation), ``optimise.objective`` (surrogate and hard objectives),
 ``optimise.tune`` (the loop, checkpoints, outputs), ``optimise.blackbox`` (CMA-ES, random search),
 ``optimise.bias`` (pathwise gradients against finite differences), ``optimise.compare`` (tables of eval
-reports), ``optimise.data`` (training and validation worlds), ``optimise.cli`` (``turnpoint tune``). See ``optimise/README.md``.
+reports), ``optimise.data`` (training and validation worlds), ``optimise.cli`` (``turnpoint tune``).
+See ``optimise/README.md``.
 """

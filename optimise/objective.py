@@ -201,17 +201,26 @@ class Hard(NamedTuple):
     reached_time: float  # [s] mean time to goal over the reached worlds (nan if none)
 
 
-def hard_objective(worlds: World, gains: Gains, cfg: SimConfig) -> Hard:
-    """Real time-to-goal, success and collisions of a batch (``turnpoint_jax.rollout.simulate``)."""
+def hard_objective(worlds: World, gains: Gains, cfg: SimConfig, *, weight=None) -> Hard:
+    """Real time-to-goal, success and collisions of a batch (``turnpoint_jax.rollout.simulate``).
+
+    Args:
+      worlds: batched worlds (leading axis B), possibly split over devices and padded.
+      gains: one set of gains for every world.
+      cfg: static configuration; ``cfg.max_time`` is what a failure counts.
+      weight: optional (B,) 1 for the worlds to count, 0 for padding rows (``optimise.tune._place``);
+        default: every world counts.
+    """
     from turnpoint_jax.rollout import simulate
 
     results, _ = simulate(worlds, gains, dataclasses.replace(cfg, record=False))
-    reached = np.asarray(results.reached)
-    t = np.asarray(results.time_to_goal, np.float64)
+    real = slice(None) if weight is None else np.asarray(weight) > 0
+    reached = np.asarray(results.reached)[real]
+    t = np.asarray(results.time_to_goal, np.float64)[real]
     time = np.where(reached, t, cfg.max_time)
     return Hard(
         time=float(time.mean()),
         success=float(reached.mean()),
-        collision=float(np.asarray(results.collided).mean()),
+        collision=float(np.asarray(results.collided)[real].mean()),
         reached_time=float(t[reached].mean()) if reached.any() else float("nan"),
     )

@@ -28,12 +28,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+from jax.sharding import Mesh
 
 from optimise.data import WorldSet, take
 from optimise.objective import SurrogateConfig, hard_objective, surrogate_terms
 from optimise.params import Space, to_gains
 from turnpoint_jax.files import atomic_write, atomic_write_text
 from turnpoint_jax.gains_io import gains_to_dict, save_gains
+from turnpoint_jax.sharding import padded_size, replicate, shard_batch, world_mesh
 from turnpoint_jax.types import Gains, SimConfig, World
 
 METHODS = ("grad", "cmaes", "random")
@@ -51,9 +53,26 @@ CURVE_FILE = "learning_curve.png"
 _FORMAT = 1
 
 
-def _place(tree):
-    """Data-parallel hook: every minibatch of worlds goes through here before it is used (identity)."""
-    return tree
+def _place(tree: Any, mesh: Mesh | None = None) -> tuple[Any, jax.Array]:
+    """A batch split over the devices for data-parallel work, padded to a multiple of their count.
+
+    Every batch the tuner runs (the rows of a gradient step, the candidates x worlds of a population,
+    the validation worlds) goes through here. Padding rows are copies of the last row, so they run like
+    any other; ``weight`` keeps them out of every mean.
+
+    Args:
+      tree: pytree of arrays with a common leading axis B.
+      mesh: the devices (default: ``sharding.world_mesh()``, this process's devices).
+
+    Returns:
+      (tree of leading size B' = ``padded_size(B)`` split over the mesh's world axis, weight (B',)
+      float32: 1 for the B real rows, 0 for the padding), both placed alike. On one device B' = B.
+    """
+    mesh = world_mesh() if mesh is None else mesh
+    b = int(np.shape(jax.tree.leaves(tree)[0])[0])
+    weight = np.zeros(padded_size(b, mesh), np.float32)
+    weight[:b] = 1.0
+    return shard_batch(tree, mesh), shard_batch(weight, mesh)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -120,6 +139,7 @@ class Validation(NamedTuple):
 
 # ---------------------------------------------------------------------------------------------
 # Jitted pieces. ``space``, ``cfg`` and ``scfg`` are static; gains, worlds and raw parameters traced.
+# The public functions place their batch over the devices (``_place``) and call the jitted ones.
 
 
 def _batched_gains(raw_b: jax.Array, base: Gains, space: Space) -> Gains:
@@ -127,36 +147,65 @@ def _batched_gains(raw_b: jax.Array, base: Gains, space: Space) -> Gains:
 
 
 @functools.partial(jax.jit, static_argnames=("space", "cfg", "scfg"))
-def world_gradients(raw_b, worlds: World, base: Gains, damping, *, space, cfg, scfg):
-    """Surrogate of each world and its gradient in that world's own raw parameters.
+def _world_gradients(raw_b, worlds: World, weight, base: Gains, damping, *, space, cfg, scfg):
+    """``world_gradients`` on a placed batch: the loss summed with ``weight`` (B,), so a padding row
+    (weight 0) gets a zero gradient; the sum over the devices' shares is the one all-reduce."""
+
+    def total(r):
+        gains = _batched_gains(r, base, space)
+        terms = surrogate_terms(worlds, gains, cfg, scfg, gains_batched=True, damping=damping)
+        return jnp.sum(weight * terms.total), terms.total
+
+    (_, losses), grads = jax.value_and_grad(total, has_aux=True)(raw_b)
+    return losses, grads
+
+
+def world_gradients(raw_b, worlds: World, base: Gains, damping, *, space, cfg, scfg, mesh=None):
+    """Surrogate of each world and its gradient in that world's own raw parameters, data-parallel.
+
+    The rows are split over the devices (``_place``; padded to a multiple of their count), each device
+    differentiates its share, and the padding rows are dropped again.
 
     Args:
       raw_b: (B, D) raw parameters, one row per world (the same row repeated, or perturbed rows).
       worlds: (B, ...) worlds.
       base: gains of the untuned fields.
       damping: (2,) (decay per step, clip) of the backward pass through the state; (1, inf) is exact.
+      mesh: the devices to split over (default: this process's devices).
 
     Returns:
       (losses (B,) [s], gradients (B, D) [s per raw unit]).
     """
-
-    def total(r):
-        gains = _batched_gains(r, base, space)
-        terms = surrogate_terms(worlds, gains, cfg, scfg, gains_batched=True, damping=damping)
-        return jnp.sum(terms.total), terms.total
-
-    (_, losses), grads = jax.value_and_grad(total, has_aux=True)(raw_b)
+    mesh = world_mesh() if mesh is None else mesh
+    b = int(raw_b.shape[0])
+    (raw_p, worlds_p), weight = _place((raw_b, worlds), mesh)
+    base, damping = replicate((base, jnp.asarray(damping)), mesh)
+    losses, grads = _world_gradients(raw_p, worlds_p, weight, base, damping, space=space, cfg=cfg, scfg=scfg)
+    if losses.shape[0] != b:
+        losses, grads = losses[:b], grads[:b]
     return losses, grads
 
 
-@functools.partial(jax.jit, static_argnames=("space", "cfg", "scfg"))
-def population_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg):
-    """(P,) mean surrogate over the worlds of each of P candidates (one batch of P x B rollouts)."""
-    p, b = raw_p.shape[0], worlds.start.shape[0]
-    gains = _batched_gains(jnp.repeat(raw_p, b, axis=0), base, space)
-    tiled = jax.tree.map(lambda x: jnp.tile(x, (p,) + (1,) * (x.ndim - 1)), worlds)
-    terms = surrogate_terms(tiled, gains, cfg, scfg, gains_batched=True)
-    return terms.total.reshape(p, b).mean(axis=1)
+@functools.partial(jax.jit, static_argnames=("p", "b", "space", "cfg", "scfg"))
+def _population_means(raw_rows, worlds: World, base: Gains, *, p, b, space, cfg, scfg):
+    """(P,) per-candidate means over a placed batch of P x B rollouts; the padding rows after the first
+    P x B are left out."""
+    terms = surrogate_terms(worlds, _batched_gains(raw_rows, base, space), cfg, scfg, gains_batched=True)
+    return terms.total[: p * b].reshape(p, b).mean(axis=1)
+
+
+def population_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, mesh=None):
+    """(P,) mean surrogate over the worlds of each of P candidates (one batch of P x B rollouts).
+
+    The P x B rollouts (candidate-major: row c * B + i is candidate c on world i) are split over the
+    devices (``_place``); the padding rows are dropped before the means.
+    """
+    mesh = world_mesh() if mesh is None else mesh
+    p, b = int(raw_p.shape[0]), int(worlds.start.shape[0])
+    rows = np.repeat(np.asarray(raw_p), b, axis=0)
+    tiled = jax.tree.map(lambda x: np.tile(np.asarray(x), (p,) + (1,) * (np.ndim(x) - 1)), worlds)
+    (rows, tiled), _ = _place((rows, tiled), mesh)
+    return _population_means(rows, tiled, replicate(base, mesh), p=p, b=b, space=space, cfg=cfg, scfg=scfg)
 
 
 def aggregate(grads: np.ndarray, world_clip: float) -> tuple[np.ndarray, int]:
@@ -372,13 +421,13 @@ class Tuner:
         self.folder = folder
         self.method = make_method(settings)
         self.key = jax.random.PRNGKey(settings.seed)
-        self._val_worlds = _place(jax.tree.map(jnp.asarray, val.worlds))
+        self._val_worlds, self._val_weight = _place(val.worlds)
 
     def gains(self, raw: np.ndarray) -> Gains:
         return to_gains(jnp.asarray(raw, jnp.float32), self.s.start, self.s.space)
 
     def validate(self, raw: np.ndarray) -> Validation:
-        hard = hard_objective(self._val_worlds, self.gains(raw), self.s.cfg)
+        hard = hard_objective(self._val_worlds, self.gains(raw), self.s.cfg, weight=self._val_weight)
         return Validation(hard.time, hard.success, hard.collision)
 
     def minibatch(self, index: int) -> tuple[jax.Array, World]:
@@ -388,7 +437,7 @@ class Tuner:
             rows = np.arange(n)
         else:
             rows = np.asarray(jax.random.choice(jax.random.fold_in(key, 0), n, (b,), replace=False))
-        return key, _place(take(self.train.worlds, rows))
+        return key, take(self.train.worlds, rows)  # placed over the devices by the jitted pieces
 
     def start(self, raw0: np.ndarray, *, resume: bool) -> tuple[Any, Progress]:
         ckpt = self.folder / "checkpoint.npz"

@@ -106,13 +106,18 @@ def test_drc_tangent_matches_the_tangent_geometry_and_has_finite_gradients():
         side = int(rng.choice([-1, 1]))
         radius = float(rng.uniform(0.2, 0.8))
         via, inside = core_drc_tangent(
-            jnp.asarray(pose, jnp.float32), jnp.asarray(centre, jnp.float32), jnp.int32(side), jnp.float32(radius)
+            jnp.asarray(pose, jnp.float32),
+            jnp.asarray(centre, jnp.float32),
+            jnp.int32(side),
+            jnp.float32(radius),
         )
         via = np.asarray(via, np.float64)
         d = np.linalg.norm(centre - pose[:2])
         assert bool(inside) == (d <= radius)
         if d > radius * 1.01:  # outside: a tangent point, at sqrt(d^2 - R^2) from the robot, on the circle
-            assert np.linalg.norm(via[:2] - pose[:2]) == pytest.approx(np.sqrt(d * d - radius * radius), abs=1e-4)
+            assert np.linalg.norm(via[:2] - pose[:2]) == pytest.approx(
+                np.sqrt(d * d - radius * radius), abs=1e-4
+            )
             assert np.linalg.norm(via[:2] - centre) == pytest.approx(radius, abs=1e-4)
             to_centre = centre - via[:2]
             heading = np.array([np.cos(via[2]), np.sin(via[2])])

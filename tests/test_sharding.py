@@ -3,7 +3,8 @@
 The sharded runs happen in subprocesses (a JAX process fixes its device count and process group when it
 starts): one eval on one CPU device, the same eval on four host devices, and the same eval as two
 ``jax.distributed`` processes on localhost. All three must write the same report; only the record of the
-devices differs. The four subprocesses run side by side and share a compilation cache.
+devices differs. The tuner's gradient on four host devices is checked against one device. The
+subprocesses run side by side and share a compilation cache.
 """
 
 from __future__ import annotations
@@ -81,6 +82,45 @@ print("ok")
 """
 
 
+# The tuner's data-parallel gradient: 6 worlds on 4 devices (padded to 8, the last two rows weight 0)
+# against the same call on a mesh of one device, in one process. Each world's loss and gradient, and the
+# tuner's aggregated gradient, must agree to float32 rounding.
+_TUNER_SCRIPT = """
+import json
+import numpy as np, jax
+from optimise import tune
+from optimise.objective import SurrogateConfig
+from optimise.params import from_gains, make_space
+from turnpoint_jax import sharding
+from turnpoint_jax.types import Gains, SimConfig
+from turnpoint_jax.world import pack_worlds, world_from_dict
+
+def room(i):
+    return world_from_dict({"name": f"r{i}", "bounds": [0, 0, 6, 4], "goal": [2.0 + 0.2 * i, 2.2],
+                            "start": [1.0, 1.0 + 0.3 * i, 0.2 * i - 0.5],
+                            "circles": [[4.5, 3.0, 0.3]] if i % 2 else []})
+worlds = jax.tree.map(np.asarray, pack_worlds([room(i) for i in range(6)]))
+cfg = SimConfig(max_time=2.0)
+static = {"space": make_space(tune_rd=False, radius=cfg.radius), "cfg": cfg,
+          "scfg": SurrogateConfig(chunk=20, remat_step=False)}
+base = Gains.paper_dm()
+raw0 = np.asarray(from_gains(base, static["space"]), np.float32)
+raw_b = raw0[None] + 0.1 * np.asarray(jax.random.normal(jax.random.PRNGKey(3), (6, raw0.size)), np.float32)
+damping = np.asarray([1.0, 10.0], np.float32)
+mesh = sharding.world_mesh()
+assert mesh.size == 4, mesh
+placed, weight = tune._place(worlds, mesh)
+assert placed.start.shape[0] == 8 and np.asarray(weight).tolist() == [1.0] * 6 + [0.0] * 2
+assert len(weight.sharding.device_set) == 4
+out = {}
+for name, m in (("one", sharding.world_mesh(jax.devices()[:1])), ("four", mesh)):
+    losses, grads = tune.world_gradients(raw_b, worlds, base, damping, **static, mesh=m)
+    out[name] = {"losses": np.asarray(losses).tolist(), "grads": np.asarray(grads).tolist(),
+                 "mean": tune.aggregate(np.asarray(grads), 3.0)[0].tolist()}
+print(json.dumps(out))
+"""
+
+
 def _env(cache: Path, devices: int | None = None) -> dict[str, str]:
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
@@ -133,6 +173,14 @@ def reports(tmp_path_factory):
             stderr=subprocess.PIPE,
             text=True,
         ),
+        "tuner": subprocess.Popen(
+            [sys.executable, "-c", _TUNER_SCRIPT],
+            cwd=ROOT,
+            env=_env(cache, devices=4),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        ),
     }
     outputs = {}
     for name, proc in runs.items():
@@ -158,6 +206,22 @@ def _without_devices(report: dict) -> dict:
 def test_shard_batch_on_four_devices(reports):
     _, outputs = reports
     assert outputs["shard_batch"][1].strip().endswith("ok")
+
+
+def test_tuner_gradient_on_four_devices_matches_one_device(reports):
+    _, outputs = reports
+    out = json.loads(outputs["tuner"][1].strip().splitlines()[-1])
+    one, four = out["one"], out["four"]
+    losses, grads = np.asarray(one["losses"]), np.asarray(one["grads"])
+    assert losses.shape == (6,) and grads.shape[0] == 6  # the padding rows were dropped
+    np.testing.assert_allclose(four["losses"], losses, rtol=1e-6)
+    np.testing.assert_allclose(four["grads"], grads, rtol=1e-5, atol=1e-6 * np.abs(grads).max())
+    np.testing.assert_allclose(four["mean"], one["mean"], rtol=1e-5, atol=1e-6 * np.abs(grads).max())
+    # Not vacuous: the gradient is not zero, and counting the two padding copies of the last world would
+    # move the mean loss.
+    assert np.abs(grads).max() > 1e-6
+    padded_mean = np.r_[losses, losses[-1], losses[-1]].mean()
+    assert abs(padded_mean - losses.mean()) > 1e-3
 
 
 def test_four_device_eval_matches_one_device(reports):

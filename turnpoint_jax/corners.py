@@ -15,7 +15,6 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from turnpoint_jax.geometry import safe_norm
 from turnpoint_jax.masked import last_index, next_index, pack_indices, running_argmax
 from turnpoint_jax.types import Corners, Scan, SimConfig
 
@@ -33,7 +32,8 @@ class Groups(NamedTuple):
 def find_groups(scan: Scan, cfg: SimConfig) -> Groups:
     """Split the returns of a scan into groups at range jumps and at beams with no return."""
     hit = scan.hit
-    gap = safe_norm(scan.points[1:] - scan.points[:-1]) > cfg.break_distance  # (K-1,)
+    px, py = scan.points[:, 0], scan.points[:, 1]  # x and y rows (contiguous reads, as in corner_mask)
+    gap = _norm(px[1:] - px[:-1], py[1:] - py[:-1]) > cfg.break_distance  # (K-1,)
     prev_hit = jnp.concatenate([jnp.array([False]), hit[:-1]])
     next_hit = jnp.concatenate([hit[1:], jnp.array([False])])
     jump_before = jnp.concatenate([jnp.array([True]), gap])

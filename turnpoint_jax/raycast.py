@@ -34,10 +34,10 @@ def _running_min(hits: Callable[..., Array], params: Sequence[Array], init: Arra
     """(K,) minimum of ``init`` and of ``hits(*p) -> (K,)`` over the obstacles.
 
     ``params`` are (n,) arrays, one value per obstacle. The loop runs over blocks of ``_BLOCK``
-    obstacles (fewer: one block of them all), each block one fused kernel that updates the carried (K,) minimum. Unrolling every
-    obstacle into one kernel instead is no faster, compiles for longer, and lets XLA copy that whole
-    chain into each consumer of the ranges. The last block is padded with copies of the last obstacle
-    (a repeated obstacle does not change a minimum).
+    obstacles (fewer: one block of them all), each block one fused kernel that updates the carried (K,)
+    minimum. Unrolling every obstacle into one kernel instead is no faster, compiles for longer, and
+    lets XLA copy that whole chain into each consumer of the ranges. The last block is padded with
+    copies of the last obstacle (a repeated obstacle does not change a minimum).
     """
     n = params[0].shape[0]
     if n == 0:
