@@ -167,18 +167,28 @@ def _start_processes(args: argparse.Namespace) -> None:
         raise CliError(f"multi-process start failed: {e}") from None
 
 
-def _eval_options(p: argparse.ArgumentParser) -> None:
-    _distributed_options(p)
-    p.add_argument("--csv", metavar="OUT.csv", help="write one row per world as CSV")
-    p.add_argument(
-        "--data", metavar="DIR", help=f"benchmark data folder for barn: and movingai: (or ${DATA_ENV})"
-    )
+def _batch_options(p: argparse.ArgumentParser, *, progress_default: str) -> None:
+    """--chunk and --progress, shared by eval, compare and demo."""
     p.add_argument(
         "--chunk",
         type=_positive_int,
         default=DEFAULT_CHUNK,
         metavar="N",
         help=f"slots of the streaming batch: worlds side by side (bounds memory; default: {DEFAULT_CHUNK})",
+    )
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help=f"progress bar (default: {progress_default})",
+    )
+
+
+def _eval_options(p: argparse.ArgumentParser) -> None:
+    _distributed_options(p)
+    p.add_argument("--csv", metavar="OUT.csv", help="write one row per world as CSV")
+    p.add_argument(
+        "--data", metavar="DIR", help=f"benchmark data folder for barn: and movingai: (or ${DATA_ENV})"
     )
     p.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths (no path ratios)")
     p.add_argument(
@@ -191,12 +201,7 @@ def _eval_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="continue an interrupted eval from its journal (OUT.json.journal beside --json, or --csv)",
     )
-    p.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar (default: on a terminal)",
-    )
+    _batch_options(p, progress_default="on a terminal")
 
 
 class _DefaultGains(str):
@@ -324,17 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_compare.add_argument(
         "--data", metavar="DIR", help=f"benchmark data folder for barn: and movingai: (or ${DATA_ENV})"
     )
-    p_compare.add_argument(
-        "--chunk",
-        type=_positive_int,
-        default=DEFAULT_CHUNK,
-        metavar="N",
-        help=f"slots of the streaming batch (default: {DEFAULT_CHUNK})",
-    )
     p_compare.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths")
-    p_compare.add_argument(
-        "--progress", action=argparse.BooleanOptionalAction, default=None, help="progress bars"
-    )
+    _batch_options(p_compare, progress_default="on a terminal")
     p_compare.set_defaults(func=cmd_compare)
 
     _bench_parser(sub)
@@ -460,17 +456,8 @@ def _demo_parser(sub) -> None:
         metavar="S",
         help=f"horizon of each rollout in seconds (default: {SimConfig().max_time:g})",
     )
-    p.add_argument(
-        "--chunk",
-        type=_positive_int,
-        default=DEFAULT_CHUNK,
-        metavar="N",
-        help=f"slots of the streaming batch (default: {DEFAULT_CHUNK})",
-    )
+    _batch_options(p, progress_default="on")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF of the U-trap experiment")
-    p.add_argument(
-        "--progress", action=argparse.BooleanOptionalAction, default=None, help="progress bars (default: on)"
-    )
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.set_defaults(func=cmd_demo)
 
