@@ -20,18 +20,9 @@ from pathlib import Path
 from typing import TextIO
 
 from optimise.tune import METHODS, OUTPUT_FILES, Hyper
+from turnpoint_jax.cli import _max_time, _positive_int  # the same checks as every other command
 
 _DEFAULTS = Hyper()
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def _seed(text: str) -> int:
@@ -71,15 +62,6 @@ def _non_negative_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not (math.isfinite(value) and value >= 0.0):
         raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
-
-
-def _max_time(text: str) -> float:
-    from turnpoint_jax.types import SimConfig
-
-    value = _positive_float(text)
-    if value < SimConfig().dt:
-        raise argparse.ArgumentTypeError(f"must be at least one control period ({SimConfig().dt:g} s)")
     return value
 
 
