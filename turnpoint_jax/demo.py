@@ -27,6 +27,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+import jax
 import numpy as np
 
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, evaluate, world_setting
@@ -192,7 +193,7 @@ def generated_suite(
     from turnpoint_jax.plotting import save_figure, suite_figure, suite_grid_figure
     from turnpoint_jax.rollout import simulate
     from turnpoint_jax.suites import resolve_suites
-    from turnpoint_jax.world import pack_worlds
+    from turnpoint_jax.world import capacity_class, pack_worlds
 
     suites: list[Suite] = resolve_suites(list(specs))
     n = sum(len(s.specs) for s in suites)
@@ -216,7 +217,8 @@ def generated_suite(
     save_figure(
         suite_figure(per_suite, title=f"{n} generated worlds, gains {gains_name}"), folder / "suite.png"
     )
-    # A sample: each suite's first failure (or its first world), re-run with records.
+    # A sample: each suite's first failure (or its first world), re-run with records at the capacity class
+    # the evaluation ran it at, two slots as the stream has, so that the picture is the evaluated rollout.
     rows = report["worlds"]
     all_specs = [spec for s in suites for spec in s.specs]
     sample = []
@@ -226,9 +228,19 @@ def generated_suite(
         reached = [i for i in idx if rows[i]["reached"]]
         sample += (failed[:1] + reached[:1]) if failed else reached[:2]
     sample_specs = [all_specs[i] for i in sample]
-    c, g = world_setting(sample_specs[0], dataclasses.replace(cfg, record=True), gains)
-    results, records = simulate(pack_worlds(sample_specs), g, c)
-    outcomes = [outcome(rows[i]) for i in sample]
+    runs = []
+    for spec in sample_specs:
+        c, g = world_setting(spec, dataclasses.replace(cfg, record=True), gains)
+        seg, circ = capacity_class(spec)
+        res, rec = simulate(pack_worlds([spec, spec], segment_capacity=seg, circle_capacity=circ), g, c)
+        runs.append(jax.tree.map(lambda x: np.asarray(x)[:1], (res, rec)))
+    # Every generated world has the same horizon, so the records have one length.
+    results, records = jax.tree.map(lambda *xs: np.concatenate(xs), *runs)
+    # The titles come from these rollouts themselves (the same as the evaluation's, to float32 rounding).
+    outcomes = [
+        outcome({"reached": bool(r), "collided": bool(c)})
+        for r, c in zip(results.reached, results.collided, strict=True)
+    ]
     save_figure(suite_grid_figure(sample_specs, records, results, outcomes), folder / "suite_samples.png")
     return report
 
