@@ -234,3 +234,27 @@ def arc_clearance(V: Array, W: Array, points: Array, valid: Array, radius: Array
     limit = jnp.asarray(cfg.max_range, points.dtype)
     d = jnp.minimum(arc_distance(k, points, valid, radius, limit), seen_arc_length(k, cfg.fov))
     return d.reshape(V.shape)
+
+
+def best_admissible(
+    v_grid: Array, w_grid: Array, admissible: Array, score: Array, w: Array
+) -> tuple[Array, Array]:
+    """The highest-scoring admissible (v, w) of a candidate grid, as CVM and DWA choose their command.
+
+    Args:
+      v_grid, w_grid: (NV, NW) [m/s], [rad/s] the candidate velocities; row 0 holds the window's lowest speed.
+      admissible: (NV, NW) bool, candidates the planner may take.
+      score: (NV, NW) [-] the planner's objective.
+      w: () [rad/s] the turn rate applied in the last period.
+
+    Returns:
+      (v_cmd, w_cmd): () the best admissible candidate; when there is none, the window's lowest speed on
+      the current turn rate (the hardest braking the window allows, along the current arc).
+    """
+    flat = jnp.where(admissible, score, -jnp.inf).reshape(-1)
+    best = jnp.argmax(flat)
+    found = jnp.any(admissible)
+    return (
+        jnp.where(found, v_grid.reshape(-1)[best], v_grid[0, 0]),
+        jnp.where(found, w_grid.reshape(-1)[best], w),
+    )

@@ -45,6 +45,7 @@ from jax import Array
 from turnpoint_jax.baselines.common import (
     arc_clearance,
     arrival_speed,
+    best_admissible,
     braking_distance,
     dynamic_window,
     goal_in_robot_frame,
@@ -165,11 +166,4 @@ def command(
       the window's lowest speed on the current turn rate (the hardest braking).
     """
     ev = evaluate(pose, v, w, scan, goal, params, cfg)
-    score = jnp.where(ev.admissible, ev.score, -jnp.inf).reshape(-1)
-    best = jnp.argmax(score)
-    found = jnp.any(ev.admissible)
-    # None admissible: brake as hard as the window allows, along the current arc.
-    return (
-        jnp.where(found, ev.v.reshape(-1)[best], ev.v[0, 0]),
-        jnp.where(found, ev.w.reshape(-1)[best], w),
-    )
+    return best_admissible(ev.v, ev.w, ev.admissible, ev.score, w)
