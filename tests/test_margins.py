@@ -20,7 +20,7 @@ from turnpoint_jax import cli
 from turnpoint_jax.control import control_law, error_dynamics, lyapunov, lyapunov_derivative
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.raycast import raycast
-from turnpoint_jax.robot import braking_speed, free_travel
+from turnpoint_jax.robot import ABEAM, braking_speed, free_travel
 from turnpoint_jax.rollout import init_state, step
 from turnpoint_jax.turning_point import (
     corridor_free,
@@ -367,6 +367,24 @@ def test_body_clearance_takes_a_turning_point_whose_path_clears_the_scan():
     assert segment_distance(pts[keep], np.zeros(2), end).min() >= 0.35
 
 
+def test_body_clearance_with_no_clear_path_is_a_local_minimum():
+    # A margin so wide (5 m) that no path clears the scan: no passage, so the local-minimum rule takes
+    # the scan's end point with the shorter detour (worked out here from the scan in plain numpy). As
+    # printed, and with 0.1 m, the same scene is a turning decision.
+    wide = dataclasses.replace(PAPER, body_clearance=5.0)
+    tp = decide(wide, BODY_GOAL, BODY_WALLS)
+    assert int(decide(PAPER, BODY_GOAL, BODY_WALLS).mode) == int(decide(BODY, BODY_GOAL, BODY_WALLS).mode)
+    assert int(decide(BODY, BODY_GOAL, BODY_WALLS).mode) == MODE_TURNING
+    assert int(tp.mode) == MODE_LOCAL_MINIMUM
+    _, _, scan, _, _ = scene(BODY_GOAL, BODY_WALLS)
+    pts = np.asarray(scan.points, np.float64)[np.asarray(scan.hit)]
+    ends = {1: pts[-1], -1: pts[0]}  # left end (highest beam), right end
+    cost = {k: np.linalg.norm(p) + np.linalg.norm(np.array(BODY_GOAL) - p) for k, p in ends.items()}
+    escape = min(cost, key=lambda k: (cost[k], -k))
+    np.testing.assert_allclose(tp.point, ends[escape], atol=1e-5)
+    assert int(tp.side) == -escape and int(tp.memory) == escape
+
+
 def test_body_clearance_leaves_a_clear_path_alone():
     # Without W2 the path to W1's top is clear: the same decision as printed.
     walls = BODY_WALLS[:1]
@@ -389,7 +407,7 @@ def test_free_travel_straight_and_arc():
     # Straight: contact when the centre is sqrt(0.3^2 - 0.1^2) short of the point's foot at x = 1.
     assert travel(0.3, 0.0, [True, False, False, False]) == pytest.approx(1.0 - math.sqrt(0.08), abs=1e-5)
     assert math.isinf(travel(0.3, 0.0, [False, True, False, False]))  # 0.5 m to the side: never met
-    # Inside the disc already: blocks only ahead of the robot.
+    # Inside the disc already: blocks only ahead of the robot (here 63 degrees off the heading).
     assert math.isinf(travel(0.3, 0.0, [False, False, True, False]))
     assert travel(0.3, 0.0, [False, False, False, True]) == 0.0
     # Left turn of radius 1 about (0, 1): the point (1, 1) lies on the arc a quarter turn on; the disc meets
@@ -407,6 +425,44 @@ def test_free_travel_straight_and_arc():
     assert math.isinf(
         float(free_travel(pose, jnp.float32(0.3), jnp.float32(-0.3), one, jnp.array([True]), 0.3))
     )
+
+
+def test_free_travel_inside_the_margin():
+    # Reach 0.30 m, floor 0.275 m (the rollout's: radius + half the brake's margin). A return 0.28 m away
+    # on the left edge beam (bearing 90 degrees: ahead of the robot only by float rounding) used to stop
+    # the robot for good.
+    pose = jnp.array([3.0, 2.0, 0.2])
+    reach, floor = 0.3, 0.275
+
+    def at(*points, w=0.0):  # points as (bearing in degrees, distance)
+        b = np.radians([p[0] for p in points]) + 0.2
+        d = np.array([p[1] for p in points])
+        xy = np.asarray(pose[:2]) + d[:, None] * np.stack([np.cos(b), np.sin(b)], axis=1)
+        mask = jnp.ones(len(points), bool)
+        args = (pose, jnp.float32(0.3), jnp.float32(w), jnp.asarray(xy, jnp.float32), mask, reach, floor)
+        return float(free_travel(*args))
+
+    assert math.degrees(ABEAM) == pytest.approx(5.0)
+    # Within 5 degrees of abeam a point in the margin does not block, straight on or turning away from it.
+    for bearing in (90.0, 87.0, 85.5, -90.0, -86.0):
+        assert math.isinf(at((bearing, 0.28))), bearing
+        assert math.isinf(at((bearing, 0.28), w=-0.5 if bearing > 0 else 0.5)), bearing
+    # Turning towards it, or a point further ahead: the nearest point blocks; one behind does not.
+    assert at((87.0, 0.28), w=0.5) == 0.0
+    for bearing in (84.0, 60.0, 0.0, -84.0, -30.0):
+        assert at((bearing, 0.28)) == 0.0, bearing
+    assert math.isinf(at((120.0, 0.28)))
+    # In the margin the disc shrinks to the nearest point's distance: with the abeam point at 0.28 m,
+    # a point at 60 degrees, 0.29 m away (inside the 0.30 m disc), is met once the centre is
+    # sqrt(0.28^2 - y^2) short of its foot.
+    x, y = 0.29 * math.cos(math.radians(60.0)), 0.29 * math.sin(math.radians(60.0))
+    assert at((90.0, 0.28), (60.0, 0.29)) == pytest.approx(x - math.sqrt(0.28**2 - y**2), abs=1e-5)
+    # ...but never below the floor: a point behind at 0.26 m leaves a disc of 0.275 m for one ahead.
+    assert at((150.0, 0.26), (0.0, 0.4)) == pytest.approx(0.4 - floor, abs=1e-5)
+    assert at((0.0, 0.26)) == 0.0  # within the floor, ahead
+    # Outside the margin the contact geometry is the plain one: abeam at 0.31 m is never met, straight on.
+    assert math.isinf(at((90.0, 0.31)))
+    assert at((0.0, 0.5)) == pytest.approx(0.2, abs=1e-5)
 
 
 @pytest.mark.parametrize("free", [0.0, 0.01, 0.05, 0.12, 0.3])

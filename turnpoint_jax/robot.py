@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import jax.numpy as jnp
 from jax import Array
 
@@ -43,13 +45,26 @@ def clearance(position: Array, world: World, radius: float) -> Array:
     return jnp.minimum(jnp.min(seg), jnp.min(circ)) - radius
 
 
-def free_travel(pose: Array, v: Array, w: Array, points: Array, valid: Array, reach: float) -> Array:
+#: [rad] points within this angle of abeam, inside the disc and not on the inside of the turn, do not block.
+ABEAM = math.radians(5.0)
+
+
+def free_travel(
+    pose: Array, v: Array, w: Array, points: Array, valid: Array, reach: float, floor: float = 0.0
+) -> Array:
     """[m] how far the robot can drive along the arc of the command (v, w) before a disc meets a point.
 
     The disc has radius ``reach`` (the robot's radius plus a margin) and moves along the arc of curvature
-    w / v from ``pose`` (a straight line for a curvature below 1/20 m^-1). A point already inside the disc
-    blocks (0 m) only if it lies ahead of the robot, where driving on brings it closer; one beside or
-    behind does not. Arcs are followed for one half turn at most.
+    w / v from ``pose`` (a straight line for a curvature below 1/20 m^-1). Arcs are followed for one half
+    turn at most.
+
+    A robot can find itself inside the margin (it turned towards an obstacle, or one came into view beside
+    it). The disc then shrinks to the nearest point's distance, but not below ``floor``: the robot may
+    drive on where no point comes nearer than the nearest one is now, and away from the points within the
+    floor. A point within ``ABEAM`` of abeam and inside the disc does not block (unless it lies on the
+    inside of an arc): driving on brings it nearer by under 0.4% of its distance, and the scan's edge
+    beams read points exactly abeam, ahead only by float rounding. A point inside the shrunk disc (within
+    the floor) blocks (0 m) if it lies ahead of the robot.
 
     Args:
       pose: (3,) [m, m, rad] robot pose.
@@ -58,6 +73,7 @@ def free_travel(pose: Array, v: Array, w: Array, points: Array, valid: Array, re
       points: (N, 2) [m] obstacle points (a scan's returns).
       valid: (N,) bool, which points count.
       reach: [m] radius of the disc that must stay clear of the points.
+      floor: [m] the least the disc shrinks to, <= ``reach``.
 
     Returns:
       () [m] the free travel, ``inf`` when no point is met.
@@ -70,11 +86,20 @@ def free_travel(pose: Array, v: Array, w: Array, points: Array, valid: Array, re
     left = kappa >= 0.0
     y = jnp.where(left, y, -y)  # mirror a right turn into a left one
     k = jnp.abs(kappa)
-    rho2 = reach * reach
-    inside = x * x + y * y < rho2
-    # Straight: the disc's centre passes the point's foot at x; contact |y| < reach before it.
+    dist2 = x * x + y * y
+    nearest2 = jnp.min(jnp.where(valid, dist2, jnp.inf))
+    rho2 = jnp.clip(nearest2, floor * floor, reach * reach)  # the disc's radius, squared
+    rho = safe_sqrt(rho2)
+    inside = dist2 <= rho2  # the nearest point among them: it blocks if ahead
+    straight_motion = k < 1.0 / 20.0
+    abeam = (
+        (dist2 < reach * reach)
+        & (jnp.abs(x) <= safe_sqrt(dist2) * math.sin(ABEAM))
+        & (straight_motion | (y <= 0.0))
+    )
+    # Straight: the disc's centre passes the point's foot at x; contact |y| < rho before it.
     half = safe_sqrt(rho2 - y * y)
-    straight = jnp.where((jnp.abs(y) < reach) & (x - half >= 0.0), x - half, jnp.inf)
+    straight = jnp.where((jnp.abs(y) < rho) & (x - half >= 0.0), x - half, jnp.inf)
     # Arc of radius R = 1/k about (0, R): the centre is at angle theta along it, at distance
     # sqrt(R^2 + d^2 - 2 R d cos(theta - theta_p)) from the point, d and theta_p its polar coordinates.
     radius = 1.0 / jnp.maximum(k, 1.0 / 20.0)
@@ -90,8 +115,9 @@ def free_travel(pose: Array, v: Array, w: Array, points: Array, valid: Array, re
     )
     first = theta_p - width  # first contact angle (the point outside the disc now: first > 0)
     arc = jnp.where(meets & (first >= 0.0) & (first <= jnp.pi), radius * first, jnp.inf)
-    travel = jnp.where(k < 1.0 / 20.0, straight, arc)
+    travel = jnp.where(straight_motion, straight, arc)
     travel = jnp.where(inside, jnp.where(x > 0.0, 0.0, jnp.inf), travel)
+    travel = jnp.where(abeam, jnp.inf, travel)
     return jnp.min(jnp.where(valid, travel, jnp.inf))
 
 

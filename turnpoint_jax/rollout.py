@@ -81,7 +81,8 @@ def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: Si
     law's v only: w is left as the law gives it, so a robot whose way ahead is blocked turns in place,
     which a disc can always do, until the via pose's heading leads clear.
     """
-    free = free_travel(pose, v_cmd, w_cmd, scan.points, scan.hit, cfg.radius + cfg.clearance_brake)
+    reach, floor = cfg.radius + cfg.clearance_brake, cfg.radius + cfg.clearance_brake / 2
+    free = free_travel(pose, v_cmd, w_cmd, scan.points, scan.hit, reach, floor)
     return braking_speed(free, cfg.a_max, cfg.dt)
 
 

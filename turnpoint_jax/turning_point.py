@@ -427,14 +427,15 @@ def search(
             pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg
         )
     else:
-        # B2 for every tried candidate, then the first whose path clears the scan; if none does, the
-        # first accepted one, as printed.
+        # B2 for every tried candidate, then the first whose path clears the scan; if none does, there
+        # is no passage (a local minimum).
         points, _, sides = jax.vmap(
             lambda t: path_test(pose, cand.points[t], cand.beam[t], cand.side[t], corners, gains, cfg)
         )(tries)
         clear = jax.vmap(lambda q, s: path_clear(pose, q, s, scan, gains, cfg))(points, sides)
-        first = jnp.where(jnp.any(accept & clear), jnp.argmax(accept & clear), jnp.argmax(accept))
+        first = jnp.argmax(accept & clear)
         point, side = points[first], sides[first]
+        found = jnp.any(accept & clear)
 
     # Local minimum: the extreme returned points, on the remembered side once one is chosen.
     k = scan.hit.shape[0]
