@@ -62,7 +62,7 @@ def test_default_folder_is_never_overwritten(tmp_path, monkeypatch):
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("demo") / "out"
-    argv = ["demo", "--worlds", "4", "--planners", "tps,vfh", "--max-time", "40", "--no-animation"]
+    argv = ["demo", "--worlds", "4", "--planners", "tps,vfh", "--max-time", "30", "--no-animation"]
     code, out, err = call([*argv, "--out", str(folder), "--no-progress"])
     return code, out, err, folder, argv
 
@@ -88,7 +88,7 @@ def test_demo_writes_tables_results_and_figures(demo_run):
     paper = json.loads((folder / "paper_comparison.json").read_text())
     assert paper["planners"] == ["tps", "vfh"]
     assert [w["name"] for w in paper["worlds"]["tps"]] == ["paper_1a", "paper_1b", "paper_2a", "paper_2b"]
-    # The 40 s horizon is enough for the paper's first two experiments (about 23 s, Tables 3-4).
+    # The 30 s horizon is enough for the paper's first two experiments (about 23 s, Tables 3-4).
     assert all(w["reached"] for w in paper["worlds"]["tps"][:2])
     csv_rows = (folder / "suite.csv").read_text().strip().splitlines()
     assert len(csv_rows) == 1 + 4

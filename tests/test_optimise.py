@@ -1,18 +1,22 @@
 """Gain tuning (optimise/): parameterisation, surrogate gradient, tuning runs, resume, CLI errors.
 
 Tuning runs use two hand-made empty rooms and a 5 s horizon. The runs of ``turnpoint tune`` go through
-subprocesses that share one persistent compilation cache (a temporary folder), so the gradient program
-is compiled once for all of them; the float64 gradient check compiles its own program in this process.
+``cli.main`` in this process, so the gradient program is compiled once for all of them, except the run
+that is killed with SIGKILL: a real ``python -m turnpoint_jax.cli`` process, which compiles at the same
+time as the first run here. The gradient checks compile their own programs.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -153,6 +157,13 @@ def test_history_csv_round_trip():
 # The surrogate's gradient against central finite differences (float64, a smooth regime).
 
 
+# A 2 s horizon; a small scanner and search budget keep the compilations of the gradients short (the
+# robot drives straight here: no turning point is searched for).
+SMOOTH_CFG = SimConfig(
+    max_time=2.0, num_beams=31, max_corners=8, split_iterations=1, max_segment_tries=1, path_test_iterations=1
+)
+
+
 def _smooth_regime_check(dtype, h: float, rtol: float, atol: float) -> None:
     """Autodiff against central differences of the surrogate where no discrete switch happens.
 
@@ -164,7 +175,7 @@ def _smooth_regime_check(dtype, h: float, rtol: float, atol: float) -> None:
         _room("b", [1.0, 1.5, -0.3], [3.5, 1.2], circles=[(2.5, 0.5, 0.25)]),
     ]
     specs = [world_from_dict(w) for w in worlds_json]
-    cfg = SimConfig(max_time=2.0)
+    cfg = SMOOTH_CFG
     scfg = SurrogateConfig(temperature=0.5, offset=0.0, margin=1.2, softness=0.3, chunk=10)
     space = make_space(tune_rd=True)
     worlds = jax.tree.map(
@@ -204,7 +215,7 @@ def test_surrogate_gradient_matches_directional_differences_in_float32():
         _room("b", [1.0, 1.5, -0.3], [3.5, 1.2], circles=[(2.5, 0.5, 0.25)]),
     ]
     worlds = pack_worlds([world_from_dict(w) for w in worlds_json])
-    cfg = SimConfig(max_time=2.0)
+    cfg = SMOOTH_CFG
     scfg = SurrogateConfig(temperature=0.5, offset=0.0, margin=1.2, softness=0.3, chunk=10)
     space = make_space(tune_rd=True)
     base = Gains.paper_dm()
@@ -255,7 +266,9 @@ def assert_lyapunov(gains: Gains) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# ``turnpoint tune`` runs (subprocesses sharing a compilation cache).
+# ``turnpoint tune`` runs. The uninterrupted run and the resumed ones run in this process (the gradient
+# program compiles once for all of them); the run that is killed with SIGKILL is a real process, started
+# beside the uninterrupted run so that the two compile at the same time.
 
 
 @pytest.fixture(scope="module")
@@ -263,27 +276,26 @@ def tune_env(tmp_path_factory):
     root = tmp_path_factory.mktemp("tune")
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    env["JAX_COMPILATION_CACHE_DIR"] = str(root / "jax-cache")
-    env["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
     train = _write_worlds(root / "train", TRAIN_WORLDS)
     val = _write_worlds(root / "val", VAL_WORLDS)
     return {"root": root, "env": env, "train": train, "val": val}
 
 
-def _tune_args(env: dict, out: Path, steps: int, *extra: str) -> list[str]:
+def _tune_argv(env: dict, out: Path, steps: int, *extra: str) -> list[str]:
     return [
-        sys.executable, "-m", "turnpoint_jax.cli", "tune", "--train", env["train"], "--val", env["val"],
+        "tune", "--train", env["train"], "--val", env["val"],
         "--steps", str(steps), "--out", str(out), "--batch", "2", "--max-time", MAX_TIME,
         "--val-every", VAL_EVERY, "--lr", "0.1", "--seed", "3", "--no-progress", *extra,
     ]  # fmt: skip
 
 
-def _tune(env: dict, out: Path, steps: int, *extra: str) -> subprocess.CompletedProcess:
-    proc = subprocess.run(
-        _tune_args(env, out, steps, *extra), env=env["env"], capture_output=True, text=True, timeout=1500
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return proc
+def _tune(env: dict, out: Path, steps: int, *extra: str) -> str:
+    """``turnpoint tune`` in this process; its standard output."""
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = cli.main(_tune_argv(env, out, steps, *extra))
+    assert code == 0, stderr.getvalue()[-3000:]
+    return stdout.getvalue()
 
 
 def _without_wall(path: Path) -> list[list[str]]:
@@ -292,15 +304,60 @@ def _without_wall(path: Path) -> list[list[str]]:
     return [r[:col] + r[col + 1 :] for r in rows]
 
 
+def _checkpoint_step(path: Path) -> int:
+    try:
+        with np.load(path) as z:
+            return int(z["counters"][0])
+    except Exception:  # noqa: BLE001 - not written yet
+        return -1
+
+
+def _kill_part_way(proc: subprocess.Popen, ckpt: Path, killed: dict) -> None:
+    """SIGKILL ``proc`` once its checkpoint holds a step in [2, STEPS); ``killed["at"]``: that step."""
+    deadline = time.monotonic() + 1200
+    while time.monotonic() < deadline and proc.poll() is None:
+        step = _checkpoint_step(ckpt)
+        if 2 <= step < STEPS:
+            os.kill(proc.pid, signal.SIGKILL)
+            killed["at"] = step
+            break
+        time.sleep(0.02)
+
+
 @pytest.fixture(scope="module")
-def full_run(tune_env):
-    out = tune_env["root"] / "full"
-    proc = _tune(tune_env, out, STEPS)
-    return out, proc
+def runs(tune_env):
+    """The uninterrupted run (in this process) and a ``python -m turnpoint_jax.cli tune`` process of the
+    same run, killed part way by a watcher thread while the uninterrupted run goes on."""
+    killed_out = tune_env["root"] / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "turnpoint_jax.cli", *_tune_argv(tune_env, killed_out, STEPS)],
+        env=tune_env["env"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    killed: dict = {"at": None}
+    watcher = threading.Thread(
+        target=_kill_part_way, args=(proc, killed_out / "grad" / "checkpoint.npz", killed)
+    )
+    watcher.start()
+    try:
+        out = tune_env["root"] / "full"
+        stdout = _tune(tune_env, out, STEPS)
+    finally:
+        watcher.join()
+        if proc.poll() is None:  # the watcher gave up
+            proc.kill()
+        proc.wait(timeout=60)
+    return {"full": (out, stdout), "killed": (killed_out, proc.returncode, killed["at"])}
+
+
+@pytest.fixture(scope="module")
+def full_run(runs):
+    return runs["full"]
 
 
 def test_run_writes_outputs_and_the_objective_decreases(full_run):
-    out, proc = full_run
+    out, stdout = full_run
     folder = out / "grad"
     for name in ("gains.json", "history.csv", "run.json", "checkpoint.npz"):
         assert (folder / name).is_file(), name
@@ -313,7 +370,7 @@ def test_run_writes_outputs_and_the_objective_decreases(full_run):
     assert loss[-1] < loss[0]  # the surrogate on the (full) training batch went down
     validated = np.isfinite(h["val_time_s"])
     assert list(np.flatnonzero(validated)) == [0, 2, 4, 6]
-    assert "best (step" in proc.stdout
+    assert "best (step" in stdout
 
 
 def test_tuned_gains_keep_the_lyapunov_conditions(full_run):
@@ -335,37 +392,12 @@ def test_resume_equals_an_uninterrupted_run(tune_env, full_run):
     assert _without_wall(a / "history.csv") == _without_wall(b / "history.csv")
 
 
-def _checkpoint_step(path: Path) -> int:
-    try:
-        with np.load(path) as z:
-            return int(z["counters"][0])
-    except Exception:  # noqa: BLE001 - not written yet
-        return -1
-
-
-def test_kill_9_then_resume_ends_where_an_uninterrupted_run_does(tune_env, full_run):
-    full, _ = full_run
-    out = tune_env["root"] / "killed"
-    proc = subprocess.Popen(
-        _tune_args(tune_env, out, STEPS),
-        env=tune_env["env"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    ckpt = out / "grad" / "checkpoint.npz"
-    deadline = time.monotonic() + 1200
-    killed_at = None
-    while time.monotonic() < deadline and proc.poll() is None:
-        step = _checkpoint_step(ckpt)
-        if 2 <= step < STEPS:
-            os.kill(proc.pid, signal.SIGKILL)
-            killed_at = step
-            break
-        time.sleep(0.02)
-    proc.wait(timeout=60)
+def test_kill_9_then_resume_ends_where_an_uninterrupted_run_does(tune_env, runs):
+    full, _ = runs["full"]
+    out, returncode, killed_at = runs["killed"]
     if killed_at is None:
-        pytest.skip(f"the run ended before it could be killed (exit {proc.returncode})")
-    assert proc.returncode == -signal.SIGKILL
+        pytest.skip(f"the run ended before it could be killed (exit {returncode})")
+    assert returncode == -signal.SIGKILL
     assert not (out / "grad" / "gains.json").exists()  # outputs come only at the end
     _tune(tune_env, out, STEPS, "--resume")
     assert (full / "grad" / "gains.json").read_text() == (out / "grad" / "gains.json").read_text()

@@ -42,7 +42,8 @@ def fields(result, i):
 
 
 def test_empty_room_arrives_in_distance_over_vmax_plus_start_and_arrival():
-    res, _ = simulate(pack_worlds(SCENES[:1]), GAINS, CFG)
+    # The capacities of the one-world batches below: one compiled program for both tests.
+    res, _ = simulate(pack_worlds(SCENES[:1], segment_capacity=16, circle_capacity=1), GAINS, CFG)
     assert bool(res.reached[0]) and not bool(res.collided[0])
     vmax = float(GAINS.Vmax)
     distance = 8.0 - 0.1  # to the edge of the goal tolerance
@@ -96,7 +97,7 @@ def test_simulate_compiles_once_per_configuration():
 
 
 def test_gains_vmapped_match_one_gains_set_at_a_time():
-    cfg = SimConfig(max_time=20.0)
+    cfg = CFG  # one gains set at a time: the program of the early-exit rollouts below
     worlds = pack_worlds([SCENES[1]] * 3, segment_capacity=16, circle_capacity=1)
     sets = [Gains.paper(), Gains.paper_dm(), Gains.paper_cm()]
     stacked = jax.tree.map(lambda *g: jnp.stack(g), *sets)

@@ -100,7 +100,9 @@ def room(i):
                             "start": [1.0, 1.0 + 0.3 * i, 0.2 * i - 0.5],
                             "circles": [[4.5, 3.0, 0.3]] if i % 2 else []})
 worlds = jax.tree.map(np.asarray, pack_worlds([room(i) for i in range(6)]))
-cfg = SimConfig(max_time=2.0)
+# A small scanner and search budget: the two compilations of the gradient are this file's costliest part.
+cfg = SimConfig(max_time=2.0, num_beams=31, max_corners=8, split_iterations=1, max_segment_tries=1,
+                path_test_iterations=1)
 static = {"space": make_space(tune_rd=False, radius=cfg.radius), "cfg": cfg,
           "scfg": SurrogateConfig(chunk=20, remat_step=False)}
 base = Gains.paper_dm()
