@@ -141,15 +141,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _cli(args, env) -> subprocess.Popen:
+def _python(args, env) -> subprocess.Popen:
+    """``python ARGS`` in the repository, its output captured."""
     return subprocess.Popen(
-        [sys.executable, "-m", "turnpoint_jax.cli", *args],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+        [sys.executable, *args], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
+
+
+def _cli(args, env) -> subprocess.Popen:
+    return _python(["-m", "turnpoint_jax.cli", *args], env)
 
 
 @pytest.fixture(scope="module")
@@ -167,22 +167,8 @@ def reports(tmp_path_factory):
         "process_1": _cli(
             [*EVAL, "--json", str(tmp / "two.json"), *coordinator, "--process-id", "1"], _env(cache)
         ),
-        "shard_batch": subprocess.Popen(
-            [sys.executable, "-c", _SHARD_SCRIPT],
-            cwd=ROOT,
-            env=_env(cache, devices=4),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        ),
-        "tuner": subprocess.Popen(
-            [sys.executable, "-c", _TUNER_SCRIPT],
-            cwd=ROOT,
-            env=_env(cache, devices=4),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        ),
+        "shard_batch": _python(["-c", _SHARD_SCRIPT], _env(cache, devices=4)),
+        "tuner": _python(["-c", _TUNER_SCRIPT], _env(cache, devices=4)),
     }
     outputs = {}
     for name, proc in runs.items():
