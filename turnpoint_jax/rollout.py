@@ -79,7 +79,9 @@ def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: Si
     (``robot.free_travel``), meets the first scan return after some free travel; the limit is the speed
     from which braking at ``cfg.a_max`` stops within it (``robot.braking_speed``). It caps the control
     law's v only: w is left as the law gives it, so a robot whose way ahead is blocked turns in place,
-    which a disc can always do, until the via pose's heading leads clear.
+    which a disc can always do, until the via pose's heading leads clear. A robot already inside the
+    margin drives where no return comes nearer than the nearest one is, and never nearer than half the
+    margin (the ``floor`` of ``robot.free_travel``).
     """
     reach, floor = cfg.radius + cfg.clearance_brake, cfg.radius + cfg.clearance_brake / 2
     free = free_travel(pose, v_cmd, w_cmd, scan.points, scan.hit, reach, floor)
