@@ -420,8 +420,8 @@ def search(
         None if cfg.passage_margin is None else width,
     )
     accept = live & ~narrow
-    found = jnp.any(accept)
     if cfg.body_clearance is None:
+        found = jnp.any(accept)
         pick = jnp.where(found, tries[jnp.argmax(accept)], 0)
         point, _, side = path_test(
             pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg
