@@ -19,10 +19,13 @@ longer changes), which is what lets a batch skip the chunks where every rollout 
 The hard objective is what ``simulate`` reports: mean time to goal with failures counted as the horizon,
 success and collision rates.
 
-Gradients go through the whole rollout: a ``lax.scan`` over chunks of ``chunk`` steps, each chunk
-rematerialised (``jax.checkpoint``), and within a chunk each step rematerialised again, so reverse mode
-keeps one state per chunk boundary, one per step of the chunk being differentiated, and one step's
-intermediates: memory grows with T / chunk + chunk, not with T (README: 256 worlds x 2400 steps).
+Gradients go through the whole rollout: a ``lax.scan`` over chunks of ``chunk`` steps, each step
+rematerialised (``jax.checkpoint``), so reverse mode keeps one carry per step (the robot's state and the
+running sums, about 120 bytes a world) and one step's intermediates, not every step's: 256 worlds x 2400
+steps take under 0.5 GB (``benchmarks/gradient_memory.py``), and a gradient costs the forward pass, the
+step's recomputation and the reverse pass. ``remat_chunk`` rematerialises each chunk as well, keeping a
+carry per chunk boundary and per step of the chunk being differentiated (memory T / chunk + chunk carries,
+for horizons too long for one carry per step) for one more forward pass.
 """
 
 from __future__ import annotations
@@ -51,8 +54,9 @@ class SurrogateConfig:
     margin: float = 0.1  # [m] m: clearance below which the barrier acts
     softness: float = 0.02  # [m] s: softplus scale of the barrier
     barrier_weight: float = 1.0  # [-] w_b: seconds of penalty per second spent at zero clearance
-    chunk: int = 50  # steps per rematerialised chunk
-    remat_step: bool = True  # also rematerialise each step inside a chunk (bounded memory)
+    chunk: int = 50  # steps per chunk (a batch whose rollouts are all done skips the rest, chunk by chunk)
+    remat_step: bool = True  # rematerialise each step (reverse mode keeps its carry, not its intermediates)
+    remat_chunk: bool = False  # also rematerialise each chunk (a carry per chunk, one more forward pass)
 
 
 class Terms(NamedTuple):
@@ -172,10 +176,11 @@ def surrogate_terms(
     size = max(1, min(scfg.chunk, total))
     full, rest = divmod(total, size)
     axis = 0 if gains_batched else None
-    body = jax.checkpoint(lambda c: _chunk(c, worlds, gains, damping, size, cfg, scfg, axis))
+    remat = jax.checkpoint if scfg.remat_chunk else (lambda f: f)
+    body = remat(lambda c: _chunk(c, worlds, gains, damping, size, cfg, scfg, axis))
     carry, _ = jax.lax.scan(lambda c, _: (body(c), None), carry, None, length=full)
     if rest:
-        carry = jax.checkpoint(lambda c: _chunk(c, worlds, gains, damping, rest, cfg, scfg, axis))(carry)
+        carry = remat(lambda c: _chunk(c, worlds, gains, damping, rest, cfg, scfg, axis))(carry)
 
     final = carry.state
     dt = jnp.asarray(cfg.dt, zero.dtype)

@@ -436,6 +436,40 @@ def test_range_gradient_known_values():
     assert np.all(np.isfinite(Jc))
 
 
+def test_range_gradient_in_the_obstacles():
+    # The ranges' derivative rule covers the obstacles' coordinates too. Wall x = 3 moved by dc along x
+    # (both ends): the beam at angle a reads c / cos(a), so d/dc = 1 / cos(a).
+    world = make_world([((3.0, -20.0), (3.0, 20.0))], [True], [(0.0, 0.0, 1.0)], [False])
+
+    def ranges_of(segments, circles):
+        return raycast(jnp.zeros(3), world._replace(segments=segments, circles=circles), CFG).ranges
+
+    shift = jnp.zeros_like(world.segments).at[0, :, 0].set(1.0)
+    _, dr = jax.jvp(ranges_of, (world.segments, world.circles), (shift, jnp.zeros_like(world.circles)))
+    a = np.radians(np.arange(181) - 90)
+    near = np.abs(a) < np.radians(60)
+    np.testing.assert_allclose(np.asarray(dr)[near], 1.0 / np.cos(a[near]), rtol=1e-5)
+    # Circle at (3, 0), radius 1: the straight-ahead beam reads cx - r (d/dcx = 1, d/dr = -1).
+    world_c = make_world([((0.0, 0.0), (0.0, 0.0))], [False], [(3.0, 0.0, 1.0)], [True])
+    grad = jax.grad(lambda c: raycast(jnp.zeros(3), world_c._replace(circles=c), CFG).ranges[90])
+    np.testing.assert_allclose(np.asarray(grad(world_c.circles))[0], [1.0, 0.0, -1.0], atol=1e-6)
+    # A tilted segment's end point moved in a generic direction: against central differences (float64).
+    with jax.enable_x64(True):
+        seg = jnp.asarray([[[2.0, -1.5], [3.5, 2.0]]], jnp.float64)
+        tilted = jax.tree.map(
+            lambda x: jnp.asarray(x, jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+            make_world([((2.0, -1.5), (3.5, 2.0))], [True], [(0.0, 0.0, 1.0)], [False]),
+        )
+        f = jax.jit(lambda s: raycast(jnp.zeros(3, jnp.float64), tilted._replace(segments=s), CFG).ranges)
+        direction = jnp.asarray([[[0.0, 0.0], [0.6, -0.8]]], jnp.float64)
+        _, dr = jax.jvp(f, (seg,), (direction,))
+        h = 1e-6
+        fd = (np.asarray(f(seg + h * direction)) - np.asarray(f(seg - h * direction))) / (2 * h)
+        hit = np.asarray(f(seg)) < CFG.max_range - 1e-2
+        assert hit.sum() > 30
+        np.testing.assert_allclose(np.asarray(dr)[hit], fd[hit], rtol=1e-5, atol=1e-6)
+
+
 @pytest.mark.parametrize(
     ("aim_y", "hits"),
     [

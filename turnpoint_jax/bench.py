@@ -11,8 +11,9 @@ room's start pose.
   running for the whole horizon, and its cost in raycasts;
 * early exit: a batch whose worlds all arrive early, against the same batch with a goal out of reach, at
   one horizon: the share of the horizon the finished batch pays;
-* gradient: one ``jax.value_and_grad`` of the tuner's surrogate (``optimise.objective``) over the gains,
-  against its forward value and against ``simulate`` on the same batch;
+* gradient: the tuner's gradient (every world's surrogate, ``optimise.objective``, differentiated in its
+  own gains, as ``turnpoint tune`` runs it) against the surrogate's forward value on the same batch, and
+  the share of worlds whose gradient is finite;
 * numpy: the same raycast and step in plain numpy (``benchmarks/numpy_reference.py``), in this process;
 * planners: world-steps/s of the baseline planners (``turnpoint_jax.baselines``) in the same simulator;
 * memory: the process's peak resident set (``ru_maxrss``) and device memory statistics where reported.
@@ -304,35 +305,54 @@ def _early_exit(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, m
 
 
 def _gradient(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, mesh, report) -> dict[str, Any]:
+    """The tuner's gradient (``optimise.tune.world_gradients``: every world's surrogate in its own raw
+    gains, the backward pass damped as ``turnpoint tune`` does) against the same surrogate's forward
+    value, on the same batch and horizon."""
     try:
-        from optimise.objective import SurrogateConfig, surrogate
+        from optimise.objective import SurrogateConfig, surrogate_terms
+        from optimise.params import from_gains, make_space, to_gains
+        from optimise.tune import Hyper, world_gradients
     except ImportError as e:
         return {
             "available": False,
             "note": f"the tuner's objective (optimise/objective.py) is not importable: {e}",
         }
     n = min(opts.worlds, opts.gradient_worlds)
-    worlds = shard_batch(_subset(host_worlds, n), mesh)
+    host = _subset(host_worlds, n)
+    worlds = shard_batch(host, mesh)
     cfg = dataclasses.replace(cfg, max_time=opts.steps * cfg.dt)  # the gradient's horizon: ``steps``
     scfg = SurrogateConfig(chunk=max(1, min(SurrogateConfig().chunk, opts.steps)))
-    g = replicate(gains)
-    forward = jax.jit(lambda g, w: surrogate(w, g, cfg, scfg))
-    both = jax.jit(jax.value_and_grad(lambda g, w: surrogate(w, g, cfg, scfg)))
-    first_f, t_forward, _ = best_of(lambda: forward(g, worlds), opts.repeats)
-    first_g, t_grad, _ = best_of(lambda: both(g, worlds), opts.repeats)
+    space = make_space(radius=cfg.radius)
+    hyper = Hyper()
+    damping = jnp.asarray([hyper.decay, hyper.state_clip], jnp.float32)
+    raw = np.broadcast_to(np.asarray(from_gains(gains, space), np.float32), (n, space.size))
+    raw_sharded = shard_batch(raw, mesh)
+    base, damping_r = replicate((gains, damping), mesh)
+
+    @jax.jit
+    def forward(r, w):
+        g = jax.vmap(lambda x: to_gains(x, base, space))(r)
+        return surrogate_terms(w, g, cfg, scfg, gains_batched=True, damping=damping_r).total
+
+    def gradient():
+        return world_gradients(raw, host, gains, damping, space=space, cfg=cfg, scfg=scfg, mesh=mesh)
+
+    first_f, t_forward, _ = best_of(lambda: forward(raw_sharded, worlds), opts.repeats)
+    first_g, t_grad, (_, grads) = best_of(gradient, opts.repeats)
     report["compile_s"]["surrogate"] = _round(first_f - t_forward, 2)
     report["compile_s"]["gradient"] = _round(first_g - t_grad, 2)
     # The same world-steps at the step figure's rate (a batch of n worlds runs at most that fast).
     t_steps = n * opts.steps / report["step"]["world_steps_per_s"]
     return {
         "available": True,
-        "objective": "optimise.objective.surrogate",
+        "objective": "optimise.tune.world_gradients of optimise.objective.surrogate_terms",
         "worlds": n,
         "steps": opts.steps,
         "surrogate_s": t_forward,
         "value_and_grad_s": t_grad,
         "gradient_over_forward": _round(t_grad / t_forward, 2),
         "gradient_over_steps": _round(t_grad / t_steps, 2),
+        "finite_share": _round(float(np.mean(np.isfinite(np.asarray(grads)).all(axis=1))), 3),
     }
 
 

@@ -55,47 +55,121 @@ def _running_min(hits: Callable[..., Array], params: Sequence[Array], init: Arra
     return jax.lax.fori_loop(0, blocks[0].shape[0], block, init)
 
 
-def _segment_hits(ox: Array, oy: Array, dx: Array, dy: Array, world: World, init: Array) -> Array:
-    """(K,) distance along each unit beam (dx, dy) from (ox, oy) to the nearest valid segment, or init."""
-    ax, ay = world.segments[:, 0, 0], world.segments[:, 0, 1]  # (S,)
+def _segment_rows(ox: Array, oy: Array, segments: Array, valid: Array) -> tuple[Array, ...]:
+    """(S,) rows (ex, ey, wx, wy, num_t) of every segment for beams from (ox, oy)."""
+    ax, ay = segments[:, 0, 0], segments[:, 0, 1]
     # An invalid segment gets a zero direction: every beam is parallel to it and misses it.
-    ex = jnp.where(world.segment_valid, world.segments[:, 1, 0] - ax, 0.0)
-    ey = jnp.where(world.segment_valid, world.segments[:, 1, 1] - ay, 0.0)
+    ex = jnp.where(valid, segments[:, 1, 0] - ax, 0.0)
+    ey = jnp.where(valid, segments[:, 1, 1] - ay, 0.0)
     wx, wy = ax - ox, ay - oy
-    num_t = wx * ey - wy * ex  # (S,) independent of the beam
-
-    def hits(ex, ey, wx, wy, num_t):
-        # o + t d = a + u e: t = num_t / denom along the beam, u = num_u / denom along the segment. The
-        # tests t >= 0 and 0 <= u <= 1 are made on the numerators, with the signs flipped to make the
-        # denominator positive: one division, for the t of the hit.
-        denom = dx * ey - dy * ex  # (K,)
-        num_u = wx * dy - wy * dx  # (K,)
-        positive = denom > 0.0
-        size = jnp.abs(denom)
-        nt = jnp.where(positive, num_t, -num_t)
-        nu = jnp.where(positive, num_u, -num_u)
-        hit = (size > _PARALLEL_EPS) & (nt >= 0.0) & (nu >= 0.0) & (nu <= size)
-        return jnp.where(hit, nt / jnp.where(hit, size, 1.0), jnp.inf)
-
-    return _running_min(hits, (ex, ey, wx, wy, num_t), init)
+    return ex, ey, wx, wy, wx * ey - wy * ex  # num_t is independent of the beam
 
 
-def _circle_hits(ox: Array, oy: Array, dx: Array, dy: Array, world: World, init: Array) -> Array:
-    """(K,) distance along each unit beam to the nearest valid circle, or init."""
-    px, py = ox - world.circles[:, 0], oy - world.circles[:, 1]  # (C,) centre to origin
-    r = world.circles[:, 2]
-    c = px * px + py * py - r * r  # (C,) negative inside the circle
+def _segment_hit(dx: Array, dy: Array, ex, ey, wx, wy, num_t) -> Array:
+    """(K,) distance along each unit beam (dx, dy) to one segment, inf where it misses."""
+    # o + t d = a + u e: t = num_t / denom along the beam, u = num_u / denom along the segment. The
+    # tests t >= 0 and 0 <= u <= 1 are made on the numerators, with the signs flipped to make the
+    # denominator positive: one division, for the t of the hit.
+    denom = dx * ey - dy * ex  # (K,)
+    num_u = wx * dy - wy * dx  # (K,)
+    positive = denom > 0.0
+    size = jnp.abs(denom)
+    nt = jnp.where(positive, num_t, -num_t)
+    nu = jnp.where(positive, num_u, -num_u)
+    hit = (size > _PARALLEL_EPS) & (nt >= 0.0) & (nu >= 0.0) & (nu <= size)
+    return jnp.where(hit, nt / jnp.where(hit, size, 1.0), jnp.inf)
 
-    def hits(px, py, c, valid):
-        b = dx * px + dy * py  # (K,): d . (o - centre)
-        disc = b * b - c
-        ok = disc >= 0.0
-        root = jnp.sqrt(jnp.where(ok, disc, 0.0))
-        # Nearest non-negative root: entering the circle from outside, or leaving it from inside.
-        t = jnp.where(c > 0.0, -b - root, -b + root)
-        return jnp.where(ok & (t >= 0.0) & valid, t, jnp.inf)
 
-    return _running_min(hits, (px, py, c, world.circle_valid), init)
+def _circle_rows(ox: Array, oy: Array, circles: Array, valid: Array) -> tuple[Array, ...]:
+    """(C,) rows (px, py, c, valid) of every circle: centre to origin, and |p|^2 - r^2 (< 0 inside)."""
+    px, py = ox - circles[:, 0], oy - circles[:, 1]
+    r = circles[:, 2]
+    return px, py, px * px + py * py - r * r, valid
+
+
+def _circle_hit(dx: Array, dy: Array, px, py, c, valid) -> Array:
+    """(K,) distance along each unit beam to one circle, inf where it misses."""
+    b = dx * px + dy * py  # (K,): d . (o - centre)
+    disc = b * b - c
+    ok = disc >= 0.0
+    root = jnp.sqrt(jnp.where(ok, disc, 0.0))
+    # Nearest non-negative root: entering the circle from outside, or leaving it from inside.
+    t = jnp.where(c > 0.0, -b - root, -b + root)
+    return jnp.where(ok & (t >= 0.0) & valid, t, jnp.inf)
+
+
+@jax.custom_jvp
+def _nearest(ox, oy, dx, dy, segments, segment_valid, circles, circle_valid) -> Array:
+    """(K,) distance along each unit beam (dx, dy) from (ox, oy) to the nearest valid obstacle, or inf."""
+    t = jnp.full(dx.shape, jnp.inf, dx.dtype)
+    seg = _segment_rows(ox, oy, segments, segment_valid)
+    t = _running_min(lambda *r: _segment_hit(dx, dy, *r), seg, t)
+    circ = _circle_rows(ox, oy, circles, circle_valid)
+    return _running_min(lambda *r: _circle_hit(dx, dy, *r), circ, t)
+
+
+def _running_argmin(hits: Callable[..., Array], params: Sequence[Array], like: Array) -> tuple[Array, Array]:
+    """((K,) minimum of ``hits(*p) -> (K,)`` over the obstacles, (K,) index of the first one at it)."""
+    t, idx = jnp.full(like.shape, jnp.inf, like.dtype), jnp.zeros(like.shape, jnp.int32)
+    if params[0].shape[0] == 0:
+        return t, idx
+
+    def body(j, carry):
+        t, idx = carry
+        h = hits(*(p[j] for p in params))
+        closer = h < t
+        return jnp.where(closer, h, t), jnp.where(closer, j, idx)
+
+    return jax.lax.fori_loop(0, params[0].shape[0], body, (t, idx))
+
+
+def _cross(ux, uy, vx, vy):
+    return ux * vy - uy * vx
+
+
+@_nearest.defjvp
+def _nearest_jvp(primals, tangents):
+    """The slope of each beam's range is that of its nearest obstacle's closed form (zero on a miss).
+
+    Segment a + u e: t = ((a - o) x e) / (d x e). Circle (centre q, radius r), p = o - q, b = d . p:
+    t = -b - s sqrt(b^2 - |p|^2 + r^2), s = +1 from outside and -1 from inside.
+    """
+    ox, oy, dx, dy, segments, segment_valid, circles, circle_valid = primals
+    tox, toy, tdx, tdy, tsegments, _, tcircles, _ = tangents
+    t = _nearest(*primals)
+    seg = _segment_rows(ox, oy, segments, segment_valid)
+    t_seg, i_seg = _running_argmin(lambda *r: _segment_hit(dx, dy, *r), seg, dx)
+    circ = _circle_rows(ox, oy, circles, circle_valid)
+    t_circ, i_circ = _running_argmin(lambda *r: _circle_hit(dx, dy, *r), circ, dx)
+    on_seg, on_circ = jnp.isfinite(t_seg) & (t_seg <= t_circ), jnp.isfinite(t_circ) & (t_circ < t_seg)
+
+    if segments.shape[0]:
+        a, e = segments[i_seg, 0], segments[i_seg, 1] - segments[i_seg, 0]  # (K, 2)
+        ta, te = tsegments[i_seg, 0], tsegments[i_seg, 1] - tsegments[i_seg, 0]
+        wx, wy = a[:, 0] - ox, a[:, 1] - oy
+        denom = jnp.where(on_seg, _cross(dx, dy, e[:, 0], e[:, 1]), 1.0)
+        ts = jnp.where(on_seg, t_seg, 0.0)
+        d_num = _cross(ta[:, 0] - tox, ta[:, 1] - toy, e[:, 0], e[:, 1]) + _cross(wx, wy, te[:, 0], te[:, 1])
+        d_den = _cross(tdx, tdy, e[:, 0], e[:, 1]) + _cross(dx, dy, te[:, 0], te[:, 1])
+        dt_seg = jnp.where(on_seg, (d_num - ts * d_den) / denom, 0.0)
+    else:
+        dt_seg = jnp.zeros_like(dx)
+    if circles.shape[0]:
+        q, r = circles[i_circ, :2], circles[i_circ, 2]
+        tq, tr = tcircles[i_circ, :2], tcircles[i_circ, 2]
+        px, py = ox - q[:, 0], oy - q[:, 1]
+        b = dx * px + dy * py
+        c = px * px + py * py - r * r
+        root = jnp.where(on_circ, jnp.sqrt(jnp.maximum(b * b - c, 0.0)), 1.0)
+        sign = jnp.where(c > 0.0, 1.0, -1.0)
+        tpx, tpy = tox - tq[:, 0], toy - tq[:, 1]
+        d_b = tdx * px + tdy * py + dx * tpx + dy * tpy
+        d_c = 2.0 * (px * tpx + py * tpy) - 2.0 * r * tr
+        d_root = (2.0 * b * d_b - d_c) / (2.0 * jnp.maximum(root, _PARALLEL_EPS))
+        dt_circ = jnp.where(on_circ, -d_b - sign * d_root, 0.0)
+    else:
+        dt_circ = jnp.zeros_like(dx)
+    return t, jnp.where(on_circ, dt_circ, dt_seg)
 
 
 def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None) -> Scan:
@@ -116,9 +190,7 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
     oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
     dx, dy = c * oc - s * os_, s * oc + c * os_  # (K,)
     ox, oy = pose[0], pose[1]
-    t = jnp.full(dx.shape, jnp.inf, dx.dtype)
-    t = _segment_hits(ox, oy, dx, dy, world, t)
-    t = _circle_hits(ox, oy, dx, dy, world, t)
+    t = _nearest(ox, oy, dx, dy, world.segments, world.segment_valid, world.circles, world.circle_valid)
     hit = t < cfg.max_range
     ranges = jnp.where(hit, t, cfg.max_range)
     if cfg.range_noise_std > 0.0:
