@@ -37,8 +37,9 @@ def test_notebook_is_stored_without_outputs(path):
 
 @pytest.fixture(scope="module")
 def compilation_cache(tmp_path_factory) -> str:
-    """A JAX compilation cache shared by the notebooks' kernels: several run the same programs."""
-    return str(tmp_path_factory.mktemp("jax-cache"))
+    """A JAX compilation cache shared by the notebooks' kernels (several run the same programs): the test
+    session's (tests/conftest.py), or this module's own where there is none."""
+    return os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(tmp_path_factory.mktemp("jax-cache"))
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
