@@ -5,7 +5,11 @@ masked min. The beams' running minimum is carried over the obstacles, a block of
 each block is one fused elementwise kernel over the beams (and the batch, under vmap) with no
 (beams, obstacles) array in memory. Beam directions are kept as separate x and y rows: an interleaved
 (K, 2) array would make that kernel read with a stride of two and lose its vectorisation.
-Ranges are differentiable in the pose: the min selects the obstacle, the closed form gives the slope.
+Ranges are differentiable in the pose and in the obstacles' coordinates, by their own derivative rule
+(``_nearest``, a ``jax.custom_jvp``): under differentiation a second pass finds each beam's nearest
+obstacle, and the slope is that obstacle's closed form. Differentiating the min chain itself would make
+reverse mode keep (or recompute) a value per beam and obstacle and run a select per beam and obstacle
+backwards, more than the scan costs; the rule leaves a few (K,) rows per scan.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from jax import Array
 from turnpoint_jax.types import Scan, SimConfig, World
 
 _PARALLEL_EPS = 1e-12  # |d x e| below this: the beam is parallel to the segment and misses it
+_GRAZE_EPS = 1e-12  # floor of sqrt(b^2 - c) in a circle's slope (an exact graze has an infinite one)
 _BLOCK = 16  # obstacles tested in one fused kernel per loop iteration
 
 
@@ -132,7 +137,9 @@ def _nearest_jvp(primals, tangents):
     """The slope of each beam's range is that of its nearest obstacle's closed form (zero on a miss).
 
     Segment a + u e: t = ((a - o) x e) / (d x e). Circle (centre q, radius r), p = o - q, b = d . p:
-    t = -b - s sqrt(b^2 - |p|^2 + r^2), s = +1 from outside and -1 from inside.
+    t = -b - s sqrt(b^2 - |p|^2 + r^2), s = +1 for the entering root (from outside) and -1 for the
+    leaving one (from inside), read off the root the scan took. A tie goes to the segment, then to the
+    lowest index; the recomputed denominators are guarded, so no tangent or cotangent is 0 / 0.
     """
     ox, oy, dx, dy, segments, segment_valid, circles, circle_valid = primals
     tox, toy, tdx, tdy, tsegments, _, tcircles, _ = tangents
@@ -147,7 +154,8 @@ def _nearest_jvp(primals, tangents):
         a, e = segments[i_seg, 0], segments[i_seg, 1] - segments[i_seg, 0]  # (K, 2)
         ta, te = tsegments[i_seg, 0], tsegments[i_seg, 1] - tsegments[i_seg, 0]
         wx, wy = a[:, 0] - ox, a[:, 1] - oy
-        denom = jnp.where(on_seg, _cross(dx, dy, e[:, 0], e[:, 1]), 1.0)
+        denom = _cross(dx, dy, e[:, 0], e[:, 1])
+        denom = jnp.where(on_seg & (jnp.abs(denom) > _PARALLEL_EPS), denom, 1.0)
         ts = jnp.where(on_seg, t_seg, 0.0)
         d_num = _cross(ta[:, 0] - tox, ta[:, 1] - toy, e[:, 0], e[:, 1]) + _cross(wx, wy, te[:, 0], te[:, 1])
         d_den = _cross(tdx, tdy, e[:, 0], e[:, 1]) + _cross(dx, dy, te[:, 0], te[:, 1])
@@ -160,12 +168,12 @@ def _nearest_jvp(primals, tangents):
         px, py = ox - q[:, 0], oy - q[:, 1]
         b = dx * px + dy * py
         c = px * px + py * py - r * r
-        root = jnp.where(on_circ, jnp.sqrt(jnp.maximum(b * b - c, 0.0)), 1.0)
-        sign = jnp.where(c > 0.0, 1.0, -1.0)
+        root = jnp.sqrt(jnp.where(on_circ, jnp.maximum(b * b - c, 0.0), 1.0))
+        sign = jnp.where(t_circ + b <= 0.0, 1.0, -1.0)  # t = -b - root: the entering root
         tpx, tpy = tox - tq[:, 0], toy - tq[:, 1]
         d_b = tdx * px + tdy * py + dx * tpx + dy * tpy
         d_c = 2.0 * (px * tpx + py * tpy) - 2.0 * r * tr
-        d_root = (2.0 * b * d_b - d_c) / (2.0 * jnp.maximum(root, _PARALLEL_EPS))
+        d_root = (2.0 * b * d_b - d_c) / (2.0 * jnp.maximum(root, _GRAZE_EPS))
         dt_circ = jnp.where(on_circ, -d_b - sign * d_root, 0.0)
     else:
         dt_circ = jnp.zeros_like(dx)
