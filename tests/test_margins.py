@@ -21,7 +21,7 @@ from turnpoint_jax.control import control_law, error_dynamics, lyapunov, lyapuno
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.raycast import raycast
 from turnpoint_jax.robot import ABEAM, braking_speed, free_travel
-from turnpoint_jax.rollout import init_state, step
+from turnpoint_jax.rollout import braked_speed, clearance_speed, init_state, step
 from turnpoint_jax.turning_point import (
     corridor_free,
     heading_side_ok,
@@ -518,6 +518,36 @@ def test_clearance_brake_stops_short_and_turns_away():
     assert not bool(state.collided)
     assert float(state.min_clearance) > 0.0
     assert float(state.pose[1]) > 0.6  # past the wall's top end
+
+
+def test_clearance_brake_looks_along_the_motion_the_acceleration_limits_allow():
+    # At 0.33 m/s heading +x with w = 0, a wall at x = 0.45. The law asks v = 1, w = 20 rad/s (turn in
+    # place), but this period can only reach v = 0.33 + 0.025 = 0.355, w = 0.15 (a_max, alpha_max x
+    # 0.05 s): an arc of radius R = 0.355 / 0.15. The disc grown to 0.30 m meets the wall when its centre
+    # is at x = 0.15: phi = asin(0.15 / R), free travel R phi = 0.1501 m, and the speed that stops within
+    # it one period late is a (sqrt(dt^2 + 2 free / a) - dt) = 0.3632 m/s. Along the asked arc (a circle
+    # of 5 cm radius) nothing is ever met, and the law's v would pass unbraked.
+    cfg = dataclasses.replace(PAPER, clearance_brake=0.05)
+    spec = world_from_dict(
+        {
+            "name": "t",
+            "bounds": FAR,
+            "start": [0.0, 0.0, 0.0],
+            "goal": [4.0, 0.0],
+            "walls": [[[0.45, -2.0], [0.45, 2.0]]],
+        }
+    )
+    world = to_world(spec, segment_capacity=8, circle_capacity=1)
+    state = init_state(world, jax.random.PRNGKey(0))._replace(v=jnp.float32(0.33), w=jnp.float32(0.0))
+    scan = raycast(state.pose, world, cfg)
+    v_cmd, w_cmd = jnp.float32(1.0), jnp.float32(20.0)
+    radius = 0.355 / 0.15
+    free = radius * math.asin(0.15 / radius)
+    expected = 0.5 * (math.sqrt(0.05**2 + 2.0 * free / 0.5) - 0.05)
+    assert abs(free - 0.1501) < 1e-4 and abs(expected - 0.3632) < 1e-4
+    got = float(braked_speed(state, v_cmd, w_cmd, scan, jnp.float32(0.4), cfg))
+    assert got == pytest.approx(expected, abs=3e-3)  # the scan's points are 1 degree apart
+    assert float(clearance_speed(state.pose, v_cmd, w_cmd, scan, cfg)) > 1.0
 
 
 # ---------------------------------------------------------------------------------------------

@@ -75,8 +75,9 @@ def plan(pose: Array, memory: Array, scan: Scan, world: World, gains: Gains, cfg
 def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: SimConfig) -> Array:
     """[m/s] the clearance brake's speed limit (``cfg.clearance_brake`` set): stop before the scan.
 
-    The robot's disc, grown by ``cfg.clearance_brake``, driven along the arc of the command
-    (``robot.free_travel``), meets the first scan return after some free travel; the limit is the speed
+    The robot's disc, grown by ``cfg.clearance_brake``, driven along the arc of (v_cmd, w_cmd)
+    (``robot.free_travel``; ``step`` passes the command after the acceleration limits, the motion this
+    period will make), meets the first scan return after some free travel; the limit is the speed
     from which braking at ``cfg.a_max`` stops within it (``robot.braking_speed``). It caps the control
     law's v only: w is left as the law gives it, so a robot whose way ahead is blocked turns in place,
     which a disc can always do, until the via pose's heading leads clear. A robot already inside the
@@ -86,6 +87,17 @@ def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: Si
     reach, floor = cfg.radius + cfg.clearance_brake, cfg.radius + cfg.clearance_brake / 2
     free = free_travel(pose, v_cmd, w_cmd, scan.points, scan.hit, reach, floor)
     return braking_speed(free, cfg.a_max, cfg.dt)
+
+
+def braked_speed(
+    state: SimState, v_cmd: Array, w_cmd: Array, scan: Scan, v_max: Array, cfg: SimConfig
+) -> Array:
+    """[m/s] the control law's v capped by the clearance brake, looking along the motion this period
+    will make: the command after the acceleration limits (``robot.saturate``), which can hold w, and v's
+    sign, far from what the law asks (a law that asks to turn in place while w is still swinging back
+    drives the robot on along its current arc)."""
+    v_now, w_now = saturate(v_cmd, w_cmd, state.v, state.w, v_max, cfg)
+    return jnp.minimum(v_cmd, clearance_speed(state.pose, v_now, w_now, scan, cfg))
 
 
 def init_state(world: World, key: Array) -> SimState:
@@ -185,7 +197,7 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
         e = tracking_error(state.pose, p.via)
         v_cmd, w_cmd = control_law(e, p.v_nv, p.w_nv, gains)
         if cfg.clearance_brake is not None:
-            v_cmd = jnp.minimum(v_cmd, clearance_speed(state.pose, v_cmd, w_cmd, scan, cfg))
+            v_cmd = braked_speed(state, v_cmd, w_cmd, scan, gains.Vmax, cfg)
     else:
         v_cmd, w_cmd = baseline_command(
             cfg.planner, state.pose, state.v, state.w, scan, world.goal, gains, cfg
