@@ -487,20 +487,26 @@ def test_capped_law_keeps_eq7_plus_the_cap_term():
     np.testing.assert_allclose(dv, expected, rtol=1e-5, atol=1e-6)
 
 
-def _drive(cfg, steps=120):
-    # A wall 0.2 m in front of the robot's body (x = 0.45, y in [-3, 0.6]), the robot at Vmax towards it,
-    # the goal (3, 0) behind it: the turning point is the wall's top end, a sharp left turn away.
+def _facing_wall(bottom: float, top: float, goal: list[float]):
+    """(world, state): a wall at x = 0.45 from y = bottom to top, the robot at the origin heading +x at
+    Vmax (0.33 m/s, w = 0), 0.2 m from the wall with its body."""
     spec = world_from_dict(
         {
             "name": "t",
             "bounds": FAR,
             "start": [0.0, 0.0, 0.0],
-            "goal": [3.0, 0.0],
-            "walls": [[[0.45, -3.0], [0.45, 0.6]]],
+            "goal": goal,
+            "walls": [[[0.45, bottom], [0.45, top]]],
         }
     )
     world = to_world(spec, segment_capacity=16, circle_capacity=1)
-    state = init_state(world, jax.random.PRNGKey(0))._replace(v=jnp.float32(0.33))
+    return world, init_state(world, jax.random.PRNGKey(0))._replace(v=jnp.float32(0.33))
+
+
+def _drive(cfg, steps=120):
+    # The wall from y = -3 to 0.6, the goal (3, 0) behind it: the turning point is the wall's top end, a
+    # sharp left turn away.
+    world, state = _facing_wall(-3.0, 0.6, [3.0, 0.0])
     advance = jax.jit(lambda s: step(s, world, Gains.paper_dm(), cfg)[0])
     for _ in range(steps):
         state = advance(state)
@@ -528,17 +534,7 @@ def test_clearance_brake_looks_along_the_motion_the_acceleration_limits_allow():
     # it one period late is a (sqrt(dt^2 + 2 free / a) - dt) = 0.3632 m/s. Along the asked arc (a circle
     # of 5 cm radius) nothing is ever met, and the law's v would pass unbraked.
     cfg = dataclasses.replace(PAPER, clearance_brake=0.05)
-    spec = world_from_dict(
-        {
-            "name": "t",
-            "bounds": FAR,
-            "start": [0.0, 0.0, 0.0],
-            "goal": [4.0, 0.0],
-            "walls": [[[0.45, -2.0], [0.45, 2.0]]],
-        }
-    )
-    world = to_world(spec, segment_capacity=8, circle_capacity=1)
-    state = init_state(world, jax.random.PRNGKey(0))._replace(v=jnp.float32(0.33), w=jnp.float32(0.0))
+    world, state = _facing_wall(-2.0, 2.0, [4.0, 0.0])
     scan = raycast(state.pose, world, cfg)
     v_cmd, w_cmd = jnp.float32(1.0), jnp.float32(20.0)
     radius = 0.355 / 0.15
