@@ -143,6 +143,8 @@ def _nearest_jvp(primals, tangents):
     """
     ox, oy, dx, dy, segments, segment_valid, circles, circle_valid = primals
     tox, toy, tdx, tdy, tsegments, _, tcircles, _ = tangents
+    # The ranges come from the primal's own fused minimum, so that they are bitwise those of an
+    # undifferentiated scan; the argmin passes only say which obstacle each beam saw.
     t = _nearest(*primals)
     seg = _segment_rows(ox, oy, segments, segment_valid)
     t_seg, i_seg = _running_argmin(lambda *r: _segment_hit(dx, dy, *r), seg, dx)
@@ -151,23 +153,21 @@ def _nearest_jvp(primals, tangents):
     on_seg, on_circ = jnp.isfinite(t_seg) & (t_seg <= t_circ), jnp.isfinite(t_circ) & (t_circ < t_seg)
 
     if segments.shape[0]:
-        a, e = segments[i_seg, 0], segments[i_seg, 1] - segments[i_seg, 0]  # (K, 2)
-        ta, te = tsegments[i_seg, 0], tsegments[i_seg, 1] - tsegments[i_seg, 0]
-        wx, wy = a[:, 0] - ox, a[:, 1] - oy
-        denom = _cross(dx, dy, e[:, 0], e[:, 1])
+        ex, ey, wx, wy = (row[i_seg] for row in seg[:4])  # (K,): each beam's segment, w = a - o
+        ta, te = tsegments[i_seg, 0], tsegments[i_seg, 1] - tsegments[i_seg, 0]  # (K, 2)
+        denom = _cross(dx, dy, ex, ey)
         denom = jnp.where(on_seg & (jnp.abs(denom) > _PARALLEL_EPS), denom, 1.0)
         ts = jnp.where(on_seg, t_seg, 0.0)
-        d_num = _cross(ta[:, 0] - tox, ta[:, 1] - toy, e[:, 0], e[:, 1]) + _cross(wx, wy, te[:, 0], te[:, 1])
-        d_den = _cross(tdx, tdy, e[:, 0], e[:, 1]) + _cross(dx, dy, te[:, 0], te[:, 1])
+        d_num = _cross(ta[:, 0] - tox, ta[:, 1] - toy, ex, ey) + _cross(wx, wy, te[:, 0], te[:, 1])
+        d_den = _cross(tdx, tdy, ex, ey) + _cross(dx, dy, te[:, 0], te[:, 1])
         dt_seg = jnp.where(on_seg, (d_num - ts * d_den) / denom, 0.0)
     else:
         dt_seg = jnp.zeros_like(dx)
     if circles.shape[0]:
-        q, r = circles[i_circ, :2], circles[i_circ, 2]
+        px, py, c = (row[i_circ] for row in circ[:3])  # (K,): each beam's circle, p = o - q
+        r = circles[i_circ, 2]
         tq, tr = tcircles[i_circ, :2], tcircles[i_circ, 2]
-        px, py = ox - q[:, 0], oy - q[:, 1]
         b = dx * px + dy * py
-        c = px * px + py * py - r * r
         root = jnp.sqrt(jnp.where(on_circ, jnp.maximum(b * b - c, 0.0), 1.0))
         sign = jnp.where(t_circ + b <= 0.0, 1.0, -1.0)  # t = -b - root: the entering root
         tpx, tpy = tox - tq[:, 0], toy - tq[:, 1]
