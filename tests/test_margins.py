@@ -20,8 +20,8 @@ from turnpoint_jax import cli
 from turnpoint_jax.control import control_law, error_dynamics, lyapunov, lyapunov_derivative
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.raycast import raycast
-from turnpoint_jax.robot import ABEAM, braking_speed, free_travel
-from turnpoint_jax.rollout import braked_speed, clearance_speed, init_state, step
+from turnpoint_jax.robot import ABEAM, AHEAD, braking_speed, free_travel
+from turnpoint_jax.rollout import braked_speed, clearance_speed, held_turn, init_state, step
 from turnpoint_jax.turning_point import (
     corridor_free,
     heading_side_ok,
@@ -99,6 +99,7 @@ def test_paper_settings_turn_every_margin_off():
         "clearance_brake": None,
         "body_clearance": None,
         "minimum_patience": None,
+        "turn_hold": None,
     }
     assert cfg.max_time == 7.0
     assert SimConfig().with_settings("paper") == SimConfig.paper_settings()
@@ -129,10 +130,11 @@ def test_parse_settings_overrides_the_paper_set(text, changes):
 def test_parse_settings_off_restores_the_paper_value():
     values = parse_settings(
         "default,side_guard=off,corridor_margin=off,passage_margin=off,clearance_brake=off,body_clearance=off"
-        ",minimum_patience=off"
+        ",minimum_patience=off,turn_hold=off"
     )
     assert values == PAPER_SETTINGS
     assert parse_settings("default,minimum_patience=10")["minimum_patience"] == 10.0
+    assert parse_settings("paper,turn_hold=0.1")["turn_hold"] == 0.1
 
 
 @pytest.mark.parametrize(
@@ -145,6 +147,7 @@ def test_parse_settings_off_restores_the_paper_value():
         ("default,corridor_margin=nan", "corridor_margin"),
         ("default,corridor_margin=wide", "corridor_margin"),
         ("default,minimum_patience=-1", "minimum_patience: expected seconds"),
+        ("default,turn_hold=-0.1", "turn_hold: expected m/s"),
     ],
 )
 def test_parse_settings_rejects(text, message):
@@ -407,7 +410,8 @@ def test_free_travel_straight_and_arc():
     # Straight: contact when the centre is sqrt(0.3^2 - 0.1^2) short of the point's foot at x = 1.
     assert travel(0.3, 0.0, [True, False, False, False]) == pytest.approx(1.0 - math.sqrt(0.08), abs=1e-5)
     assert math.isinf(travel(0.3, 0.0, [False, True, False, False]))  # 0.5 m to the side: never met
-    # Inside the disc already: blocks only ahead of the robot (here 63 degrees off the heading).
+    # Inside the disc already (no floor: every point keeps the whole reach): blocks only ahead of the
+    # robot (here 63 degrees off the heading).
     assert math.isinf(travel(0.3, 0.0, [False, False, True, False]))
     assert travel(0.3, 0.0, [False, False, False, True]) == 0.0
     # Left turn of radius 1 about (0, 1): the point (1, 1) lies on the arc a quarter turn on; the disc meets
@@ -427,38 +431,74 @@ def test_free_travel_straight_and_arc():
     )
 
 
+def _marched_travel(v, w, points, reach, floor, step=1e-5, length=1.0):
+    """Plain-numpy reference of ``free_travel`` for a robot at the origin heading +x: march along the arc
+    in steps of ``step`` metres until the centre comes within a point's disc (``reach``, or ``floor`` for a
+    point already within ``reach``). No abeam allowance and no cone ahead: the cases keep off both."""
+    points = np.asarray(points, np.float64)
+    d0 = np.hypot(points[:, 0], points[:, 1])
+    disc = np.where(d0 > reach, reach, floor)
+    s = np.arange(0.0, length, step)
+    if abs(w / v) < 1.0 / 20.0:
+        centres = np.stack([s, np.zeros_like(s)], axis=1)
+    else:
+        r = v / w
+        centres = np.stack([r * np.sin(s / r), r * (1.0 - np.cos(s / r))], axis=1)
+    gaps = np.hypot(centres[:, None, 0] - points[None, :, 0], centres[:, None, 1] - points[None, :, 1])
+    hit = np.any(gaps < disc[None, :], axis=1)
+    return float(s[np.argmax(hit)]) if hit.any() else math.inf
+
+
 def test_free_travel_inside_the_margin():
     # Reach 0.30 m, floor 0.275 m (the rollout's: radius + half the brake's margin). A return 0.28 m away
     # on the left edge beam (bearing 90 degrees: ahead of the robot only by float rounding) used to stop
-    # the robot for good.
+    # the robot for good, and so did a convex face beside it that a straight drive passes 5 mm nearer.
     pose = jnp.array([3.0, 2.0, 0.2])
     reach, floor = 0.3, 0.275
 
-    def at(*points, w=0.0):  # points as (bearing in degrees, distance)
-        b = np.radians([p[0] for p in points]) + 0.2
+    def polar(points):  # (bearing in degrees, distance) -> robot frame
+        b = np.radians([p[0] for p in points])
         d = np.array([p[1] for p in points])
-        xy = np.asarray(pose[:2]) + d[:, None] * np.stack([np.cos(b), np.sin(b)], axis=1)
+        return d[:, None] * np.stack([np.cos(b), np.sin(b)], axis=1)
+
+    def at(*points, w=0.0):
+        rel = polar(points)
+        c, s = math.cos(0.2), math.sin(0.2)
+        xy = np.asarray(pose[:2]) + rel @ np.array([[c, s], [-s, c]])
         mask = jnp.ones(len(points), bool)
         args = (pose, jnp.float32(0.3), jnp.float32(w), jnp.asarray(xy, jnp.float32), mask, reach, floor)
         return float(free_travel(*args))
+
+    def marched(*points, w=0.0):
+        return _marched_travel(0.3, w, polar(points), reach, floor)
 
     assert math.degrees(ABEAM) == pytest.approx(5.0)
     # Within 5 degrees of abeam a point in the margin does not block, straight on or turning away from it.
     for bearing in (90.0, 87.0, 85.5, -90.0, -86.0):
         assert math.isinf(at((bearing, 0.28))), bearing
         assert math.isinf(at((bearing, 0.28), w=-0.5 if bearing > 0 else 0.5)), bearing
-    # Turning towards it, or a point further ahead: the nearest point blocks; one behind does not.
-    assert at((87.0, 0.28), w=0.5) == 0.0
-    for bearing in (84.0, 60.0, 0.0, -84.0, -30.0):
+    # A point in the margin within AHEAD (60 degrees) of the heading is driven at head-on: it blocks.
+    assert math.degrees(AHEAD) == pytest.approx(60.0)
+    for bearing in (0.0, -30.0, 55.0):
         assert at((bearing, 0.28)) == 0.0, bearing
-    assert math.isinf(at((120.0, 0.28)))
-    # In the margin the disc shrinks to the nearest point's distance: with the abeam point at 0.28 m,
-    # a point at 60 degrees, 0.29 m away (inside the 0.30 m disc), is met once the centre is
-    # sqrt(0.28^2 - y^2) short of its foot.
-    x, y = 0.29 * math.cos(math.radians(60.0)), 0.29 * math.sin(math.radians(60.0))
-    assert at((90.0, 0.28), (60.0, 0.29)) == pytest.approx(x - math.sqrt(0.28**2 - y**2), abs=1e-5)
-    # ...but never below the floor: a point behind at 0.26 m leaves a disc of 0.275 m for one ahead.
-    assert at((150.0, 0.26), (0.0, 0.4)) == pytest.approx(0.4 - floor, abs=1e-5)
+    assert math.isinf(at((120.0, 0.28)))  # behind
+    # Beside the robot it may come nearer, down to the floor: straight on, it is met once the centre is
+    # sqrt(floor^2 - y^2) short of its foot, and never if it lies farther than the floor from the path
+    # (84 degrees: y = 0.28 sin 84 = 0.2785 m).
+    assert math.isinf(at((84.0, 0.28))) and math.isinf(at((-84.0, 0.28)))
+    for bearing in (70.0, -75.0):
+        x, y = 0.28 * math.cos(math.radians(bearing)), 0.28 * math.sin(math.radians(bearing))
+        assert at((bearing, 0.28)) == pytest.approx(x - math.sqrt(floor**2 - y**2), abs=1e-5), bearing
+        assert at((bearing, 0.28)) == pytest.approx(marched((bearing, 0.28)), abs=1e-4), bearing
+    # Turning towards it: the arc of radius 0.6 m meets it as the plain-numpy march does.
+    assert at((70.0, 0.28), w=0.5) == pytest.approx(marched((70.0, 0.28), w=0.5), abs=1e-4)
+    assert at((70.0, 0.28), w=0.5) < at((70.0, 0.28))
+    assert math.isinf(at((87.0, 0.28), w=0.5))  # the arc passes it 0.279 m off: never within the floor
+    # Each point keeps its own disc: a point at 65 degrees, 0.29 m away (inside the margin) gets the floor
+    # whatever the abeam point; one 0.4 m ahead (outside it) the whole reach, whatever lies behind.
+    x, y = 0.29 * math.cos(math.radians(65.0)), 0.29 * math.sin(math.radians(65.0))
+    assert at((90.0, 0.28), (65.0, 0.29)) == pytest.approx(x - math.sqrt(floor**2 - y**2), abs=1e-5)
+    assert at((150.0, 0.26), (0.0, 0.4)) == pytest.approx(0.4 - reach, abs=1e-5)
     assert at((0.0, 0.26)) == 0.0  # within the floor, ahead
     # Outside the margin the contact geometry is the plain one: abeam at 0.31 m is never met, straight on.
     assert math.isinf(at((90.0, 0.31)))
@@ -609,3 +649,48 @@ def test_patience_restarts_on_progress_and_is_off_as_printed():
     new, rec = _pocket_step(SimConfig(minimum_patience=None), stall=30)
     np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)
     assert int(new.memory) == -1 and int(new.stall_steps) == 30
+
+
+# ---------------------------------------------------------------------------------------------
+# An in-place turn that keeps its direction (turn_hold).
+
+
+def _held(v_now, w_now, v_cmd, w_cmd, hold=0.05):
+    world = to_world(world_from_dict(_ROOM), segment_capacity=8, circle_capacity=1)
+    state = init_state(world, jax.random.PRNGKey(0))
+    state = state._replace(v=jnp.float32(v_now), w=jnp.float32(w_now))
+    cfg = SimConfig(turn_hold=hold)
+    return float(held_turn(state, jnp.float32(v_cmd), jnp.float32(w_cmd), cfg))
+
+
+_ROOM = {"name": "t", "bounds": [0, 0, 4, 4], "start": [1.0, 1.0, 0.0], "goal": [3.0, 3.0]}
+
+
+def test_held_turn_turns_an_opposite_turn_round_only_in_place():
+    # At rest, turning left (w = 0.3), the law asks v <= 0 and a right turn of 2 rad/s: turned round.
+    assert _held(0.0, 0.3, -0.1, -2.0) == 2.0
+    assert _held(0.04, -0.3, 0.0, 1.5) == -1.5  # slower than the hold speed, v = 0 asked
+    # Left as the law gives it: a via pose ahead (v > 0), a robot faster than the hold speed, a turn
+    # the same way, a robot not turning yet.
+    assert _held(0.0, 0.3, 0.1, -2.0) == -2.0
+    assert _held(0.06, 0.3, -0.1, -2.0) == -2.0
+    assert _held(0.0, 0.3, -0.1, 2.0) == 2.0
+    assert _held(0.0, 0.0, -0.1, -2.0) == -2.0
+
+
+def test_turn_hold_keeps_the_robot_turning_in_the_pocket():
+    # The pocket with the left end remembered: the turning point p_le = (0, 0.8), its via pose behind the
+    # robot on its left, so the law asks v < 0 and a left turn. The robot, at rest, turns right at
+    # 0.3 rad/s. As printed the rotation swings back by alpha_max dt = 0.15 rad/s towards the law's left
+    # turn; with the hold it keeps turning right, faster by the same 0.15 rad/s.
+    for hold, expected in ((None, -0.15), (0.05, -0.45)):
+        cfg = SimConfig(minimum_patience=None, turn_hold=hold)
+        spec = world_from_dict(
+            {"name": "t", "bounds": FAR, "start": [0.0, 0.0, 0.0], "goal": [5.0, 0.0], "walls": _POCKET}
+        )
+        world = to_world(spec, segment_capacity=16, circle_capacity=1)
+        state = init_state(world, jax.random.PRNGKey(0))._replace(memory=jnp.int32(1), w=jnp.float32(-0.3))
+        new, rec = _step(state, world, Gains.paper_dm(), cfg=cfg)
+        np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, 0.8], atol=1e-5)
+        assert float(new.v) == 0.0
+        assert float(new.w) == pytest.approx(expected, abs=1e-6), hold

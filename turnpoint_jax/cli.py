@@ -264,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
             default="default",
             metavar="paper|default",
             help="planner margins: 'default' (measured, docs/margins.md) or 'paper' (the method as printed); "
-            "',FIELD=VALUE' overrides one margin (metres, or 'off')",
+            "',FIELD=VALUE' overrides one margin (in its unit, or 'off')",
         )
         p.add_argument("--json", metavar="OUT.json", help="write the results as JSON")
         if plot:

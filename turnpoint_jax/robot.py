@@ -47,10 +47,12 @@ def clearance(position: Array, world: World, radius: float) -> Array:
 
 #: [rad] points within this angle of abeam, inside the disc and not on the inside of the turn, do not block.
 ABEAM = math.radians(5.0)
+#: [rad] a point inside the disc and within this angle of the heading blocks at once (``free_travel``).
+AHEAD = math.radians(60.0)
 
 
 def free_travel(
-    pose: Array, v: Array, w: Array, points: Array, valid: Array, reach: float, floor: float = 0.0
+    pose: Array, v: Array, w: Array, points: Array, valid: Array, reach: float, floor: float | None = None
 ) -> Array:
     """[m] how far the robot can drive along the arc of the command (v, w) before a disc meets a point.
 
@@ -59,12 +61,15 @@ def free_travel(
     turn at most.
 
     A robot can find itself inside the margin (it turned towards an obstacle, or one came into view beside
-    it). The disc then shrinks to the nearest point's distance, but not below ``floor``: the robot may
-    drive on where no point comes nearer than the nearest one is now, and away from the points within the
-    floor. A point within ``ABEAM`` of abeam and inside the disc does not block (unless it lies on the
-    inside of an arc): driving on brings it nearer by under 0.4% of its distance, and the scan's edge
-    beams read points exactly abeam, ahead only by float rounding. A point inside the shrunk disc (within
-    the floor) blocks (0 m) if it lies ahead of the robot.
+    it). A point already within ``reach`` blocks (0 m) if it lies within ``AHEAD`` of the heading: the
+    robot drives at it nearly head-on. Beside the robot, such a point is met only when the disc of radius
+    ``floor`` meets it: the robot may drive on while it comes nearer, down to ``floor``. Every point
+    outside ``reach`` keeps the whole margin. (Holding every point to the nearest one's distance instead
+    stopped robots for good beside a convex face that a straight drive would pass 5 mm nearer.) A point
+    within ``ABEAM`` of abeam and inside the margin does not block (unless it lies on the inside of an
+    arc): driving on brings it nearer by under 0.4% of its distance, and the scan's edge beams read points
+    exactly abeam, ahead only by float rounding. A point within ``floor`` blocks if it lies ahead of the
+    robot at all.
 
     Args:
       pose: (3,) [m, m, rad] robot pose.
@@ -73,7 +78,8 @@ def free_travel(
       points: (N, 2) [m] obstacle points (a scan's returns).
       valid: (N,) bool, which points count.
       reach: [m] radius of the disc that must stay clear of the points.
-      floor: [m] the least the disc shrinks to, <= ``reach``.
+      floor: [m] the disc for a point already within ``reach``, <= ``reach`` (None: ``reach``, no point
+        may come nearer).
 
     Returns:
       () [m] the free travel, ``inf`` when no point is met.
@@ -87,10 +93,12 @@ def free_travel(
     y = jnp.where(left, y, -y)  # mirror a right turn into a left one
     k = jnp.abs(kappa)
     dist2 = x * x + y * y
-    nearest2 = jnp.min(jnp.where(valid, dist2, jnp.inf))
-    rho2 = jnp.clip(nearest2, floor * floor, reach * reach)  # the disc's radius, squared
+    floor = reach if floor is None else floor
+    # Each point's disc, squared: ``reach`` for a point outside it, ``floor`` for one already within it.
+    rho2 = jnp.where(dist2 > reach * reach, reach * reach, floor * floor)
     rho = safe_sqrt(rho2)
-    inside = dist2 <= rho2  # the nearest point among them: it blocks if ahead
+    # Within the floor and ahead, or within the margin and within AHEAD of the heading: it blocks.
+    inside = (dist2 <= rho2) | ((dist2 <= reach * reach) & (x > safe_sqrt(dist2) * math.cos(AHEAD)))
     straight_motion = k < 1.0 / 20.0
     abeam = (
         (dist2 < reach * reach)

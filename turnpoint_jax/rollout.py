@@ -80,9 +80,9 @@ def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: Si
     period will make), meets the first scan return after some free travel; the limit is the speed
     from which braking at ``cfg.a_max`` stops within it (``robot.braking_speed``). It caps the control
     law's v only: w is left as the law gives it, so a robot whose way ahead is blocked turns in place,
-    which a disc can always do, until the via pose's heading leads clear. A robot already inside the
-    margin drives where no return comes nearer than the nearest one is, and never nearer than half the
-    margin (the ``floor`` of ``robot.free_travel``).
+    which a disc can always do, until the via pose's heading leads clear. A return already within the
+    margin may come nearer, down to half the margin and no nearer (the ``floor`` of
+    ``robot.free_travel``).
     """
     reach, floor = cfg.radius + cfg.clearance_brake, cfg.radius + cfg.clearance_brake / 2
     free = free_travel(pose, v_cmd, w_cmd, scan.points, scan.hit, reach, floor)
@@ -98,6 +98,27 @@ def braked_speed(
     drives the robot on along its current arc)."""
     v_now, w_now = saturate(v_cmd, w_cmd, state.v, state.w, v_max, cfg)
     return jnp.minimum(v_cmd, clearance_speed(state.pose, v_now, w_now, scan, cfg))
+
+
+def held_turn(state: SimState, v_cmd: Array, w_cmd: Array, cfg: SimConfig) -> Array:
+    """[rad/s] the control law's w, turned round while the robot turns in place (``cfg.turn_hold`` set).
+
+    A robot whose via pose lies behind it turns in place (the law asks v <= 0, and the robot does not
+    reverse). As it turns, its half-plane of view turns with it, and the plan can change to one whose via
+    pose lies behind it on the other side; the law then asks the opposite turn, the view turns back, and
+    the robot can swing between the two plans for the rest of the horizon. While the robot is slower than
+    ``cfg.turn_hold`` and the law asks v <= 0, an asked turn against the robot's present rotation is
+    turned round (same rate, the present direction): the robot keeps turning the way it was until some
+    plan's via pose lies ahead of it, which a full turn always brings.
+
+    Args:
+      state: the state before the step (``v``, ``w``).
+      v_cmd, w_cmd: () the control law's command [m/s], [rad/s].
+      cfg: static configuration, ``turn_hold`` [m/s] set.
+    """
+    in_place = (jnp.abs(state.v) < cfg.turn_hold) & (v_cmd <= 0.0)
+    against = in_place & (w_cmd * state.w < 0.0)
+    return jnp.where(against, -w_cmd, w_cmd)
 
 
 def init_state(world: World, key: Array) -> SimState:
@@ -196,6 +217,8 @@ def step(state: SimState, world: World, gains: Gains, cfg: SimConfig) -> tuple[S
         p = plan(state.pose, memory, scan, world, gains, cfg)
         e = tracking_error(state.pose, p.via)
         v_cmd, w_cmd = control_law(e, p.v_nv, p.w_nv, gains)
+        if cfg.turn_hold is not None:
+            w_cmd = held_turn(state, v_cmd, w_cmd, cfg)
         if cfg.clearance_brake is not None:
             v_cmd = braked_speed(state, v_cmd, w_cmd, scan, gains.Vmax, cfg)
     else:

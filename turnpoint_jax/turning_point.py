@@ -465,8 +465,8 @@ def parse_settings(text: str) -> dict[str, float | None]:
 
     ``text`` is a set name, "paper" (every margin off, the method as printed) or "default" (``SimConfig``'s
     defaults), optionally followed by ",FIELD=VALUE" overrides of single margins, VALUE in metres
-    (seconds for ``minimum_patience``) or "off" (the field's paper value): ``default,side_guard=off`` or
-    ``paper,corridor_margin=0.05``.
+    (seconds for ``minimum_patience``, m/s for ``turn_hold``) or "off" (the field's paper value):
+    ``default,side_guard=off`` or ``paper,corridor_margin=0.05``.
 
     Returns:
       ``{field: value}`` for every margin field, for ``dataclasses.replace(cfg, **...)``.
@@ -497,7 +497,7 @@ def parse_settings(text: str) -> dict[str, float | None]:
         except ValueError:
             value = math.nan
         if not math.isfinite(value) or value < 0.0:
-            unit = "seconds" if field == "minimum_patience" else "metres"
+            unit = {"minimum_patience": "seconds", "turn_hold": "m/s"}.get(field, "metres")
             raise ValueError(f"{field}: expected {unit} >= 0 or 'off', got {raw!r}")
         values[field] = value
     return values

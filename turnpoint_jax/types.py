@@ -135,6 +135,7 @@ class SimConfig:
     clearance_brake: float | None = 0.05  # [m] cap v so the disc + this stops before a scan point (None: off)
     body_clearance: float | None = 0.05  # [m] a turning point's path must clear the scan by radius + this
     minimum_patience: float | None = 10.0  # [s] flip the remembered side after this long without progress
+    turn_hold: float | None = 0.05  # [m/s] below this speed an in-place turn keeps its direction (None: off)
     # Rollout.
     record: bool = False  # keep per-step records (pose, speeds, mode, turning point)
     chunk_steps: int = 100  # evaluation steps between early-exit checks (no-gradient rollouts)
@@ -173,6 +174,7 @@ PAPER_SETTINGS: dict[str, float | None] = {
     "clearance_brake": None,
     "body_clearance": None,
     "minimum_patience": None,
+    "turn_hold": None,
 }
 #: Named sets of planner margins: "default" holds ``SimConfig``'s own defaults.
 SETTINGS: dict[str, dict[str, float | None]] = {
