@@ -50,9 +50,9 @@ RIGHT = -1  # escape around its right end point p_re
 
 
 class Candidates(NamedTuple):
-    """End points of free segments, 2K slots: K group starts, then K group ends."""
+    """End points of free segments, 2K slots: K group starts, then K group ends (the point of slot i is
+    the scan point of beam ``beam[i]``)."""
 
-    points: Array  # (2K, 2) [m]
     side: Array  # (2K,) int32, +1 keep on the robot's left, -1 on its right
     gap: Array  # (2K,) int32 id of the free segment (beam index of the group start after the gap)
     width: Array  # (2K,) [m] distance between the free segment's two end points
@@ -124,9 +124,14 @@ def _heading_side(pose: Array, rel: Array) -> Array:
 
 
 def free_segment_candidates(scan: Scan, groups: Groups, cfg: SimConfig) -> Candidates:
-    """Both flanking points of every free segment of the scanning line (METHOD.md A1, 8.4)."""
+    """Both flanking points of every free segment of the scanning line (METHOD.md A1, 8.4).
+
+    The scan points are read as x and y rows, and each half of the slots (starts, ends) is built on its
+    own (K,) rows: no (2K, 2) array of points is formed.
+    """
     k = scan.hit.shape[0]
     idx = jnp.arange(k, dtype=jnp.int32)
+    px, py = scan.points[:, 0], scan.points[:, 1]
     # Points of the edge beams at maximum range close the free segments at the field-of-view edges.
     right_edge = _edge_point(scan, 0, cfg)
     left_edge = _edge_point(scan, k - 1, cfg)
@@ -135,25 +140,22 @@ def free_segment_candidates(scan: Scan, groups: Groups, cfg: SimConfig) -> Candi
     first_hit_after = next_index(scan.hit)
     first_hit_after = jnp.concatenate([first_hit_after[1:], jnp.array([k], jnp.int32)])
 
+    def width(partner: Array, found: Array, edge: Array) -> Array:  # (K,) [m] to the partner point
+        mate = jnp.clip(partner, 0, k - 1)
+        dx = px - jnp.where(found, px[mate], edge[0])
+        dy = py - jnp.where(found, py[mate], edge[1])
+        return safe_norm(jnp.stack([dx, dy]), axis=0)
+
     # A group start with a gap on its right (every start but one at beam 0).
     start_ok = groups.start & (idx > 0)
-    start_partner = jnp.where(
-        (last_hit_before >= 0)[:, None],
-        scan.points[jnp.clip(last_hit_before, 0, k - 1)],
-        right_edge,
-    )
+    start_width = width(last_hit_before, last_hit_before >= 0, right_edge)
     # A group end with a gap on its left.
     end_ok = groups.end & (idx < k - 1)
-    end_partner = jnp.where(
-        (first_hit_after < k)[:, None], scan.points[jnp.clip(first_hit_after, 0, k - 1)], left_edge
-    )
-    points = jnp.concatenate([scan.points, scan.points])
-    partners = jnp.concatenate([start_partner, end_partner])
+    end_width = width(first_hit_after, first_hit_after < k, left_edge)
     return Candidates(
-        points=points,
         side=jnp.concatenate([jnp.ones(k, jnp.int32), -jnp.ones(k, jnp.int32)]),
         gap=jnp.concatenate([idx, first_hit_after]),
-        width=safe_norm(points - partners),
+        width=jnp.concatenate([start_width, end_width]),
         beam=jnp.concatenate([idx, idx]),
         valid=jnp.concatenate([start_ok, end_ok]),
     )
@@ -214,50 +216,48 @@ def passages_too_narrow(
     The smallest distance across a line is below the diameter when any distance across it is. Distances
     are taken one partner corner j at a time, in a loop that computes the distances to corner j and to
     segment j once, in one fused kernel with no (M, M) block, and tests them for every candidate at once:
-    the sides of the corners are held as bit sets over the candidates (bit t: candidate t's line).
+    the sides of the corners are held as bit sets over the candidates (bit t: candidate t's line). The
+    bit sets are built one candidate at a time by elementwise ORs on x and y rows of the corners (an int32
+    sum over the candidates does not vectorise on XLA:CPU); a segment is on the sides both its corners are.
     """
     diameter = 2.0 * cfg.radius
     narrowest = diameter if width is None else width  # [m] passages below this are too narrow
-    p = corners.points
-    m = p.shape[0]
+    xy = corners.points.T  # (2, M) x and y rows: the layout that keeps the kernels vectorised
+    rel = xy - pose[:2, None]  # (2, M) [m] offsets of the corners from the robot
+    reach = safe_norm(rel, axis=0)  # (M,) [m]
+    m = xy.shape[1]
     num = targets.shape[0]
     assert num < 32, "one bit per candidate in an int32"
-
-    def sides_of(target, target_beam, side):
-        line = target - pose[:2]
-        rel = p - pose[:2]
-        near = corners.valid & (safe_norm(rel) < safe_norm(line) + diameter)
-        left = jnp.where(corners.beam == target_beam, side > 0, cross(line, rel) >= 0.0)
-        return near & left, near & ~left
-
-    a_left, a_right = jax.vmap(sides_of)(targets, target_beams, sides)  # (T, M)
-    # Segment j joins corners j and j+1 (none after the last corner).
-    no_segment = jnp.zeros_like(a_left[:, :1])
-    seg_left = jnp.concatenate([dists.linked & a_left[:, :-1] & a_left[:, 1:], no_segment], axis=1)
-    seg_right = jnp.concatenate([dists.linked & a_right[:, :-1] & a_right[:, 1:], no_segment], axis=1)
-    bit = jnp.left_shift(1, jnp.arange(num, dtype=jnp.int32))[:, None]  # (T, 1)
-
-    def bits(mask: Array) -> Array:  # (T, M) bool -> (M,) int32, bit t from row t
-        return jnp.sum(jnp.where(mask, bit, 0), axis=0, dtype=jnp.int32)
-
-    left, right, left_edge, right_edge = bits(a_left), bits(a_right), bits(seg_left), bits(seg_right)
-    x, y = p[:, 0], p[:, 1]  # x and y rows: the layout that keeps the loop's kernel vectorised
+    bit = jnp.left_shift(1, jnp.arange(num, dtype=jnp.int32))  # (T,)
+    left = right = jnp.zeros((m,), jnp.int32)
+    for t in range(num):  # bit t of corner i: the side of candidate t's line where corner i lies
+        line = targets[t] - pose[:2]
+        near = corners.valid & (reach < safe_norm(line) + diameter)
+        on_left = jnp.where(
+            corners.beam == target_beams[t], sides[t] > 0, cross(line[:, None], rel, axis=0) >= 0.0
+        )
+        left = left | jnp.where(near & on_left, bit[t], 0)
+        right = right | jnp.where(near & ~on_left, bit[t], 0)
+    # Segment j joins corners j and j+1 of one group (none after the last corner): on a side of a line
+    # where both its corners are.
+    left_edge = jnp.append(jnp.where(dists.linked, left[:-1] & left[1:], 0), 0)
+    right_edge = jnp.append(jnp.where(dists.linked, right[:-1] & right[1:], 0), 0)
+    x, y = xy[0], xy[1]
     x_next, y_next = jnp.append(x[1:], x[-1]), jnp.append(y[1:], y[-1])
 
     def partner(j, narrow):
         # Corner j to every corner on the other side, segment j to every corner facing it.
-        pt = jnp.stack([x, y])
         pj = jnp.stack([x[j], y[j]])[:, None]
         pj_next = jnp.stack([x_next[j], y_next[j]])[:, None]
-        close_pair = safe_norm(pt - pj, axis=0) < narrowest  # (M,)
-        close_edge = point_segment_distance(pt, pj, pj_next, axis=0) < narrowest  # (M,)
+        close_pair = safe_norm(xy - pj, axis=0) < narrowest  # (M,)
+        close_edge = point_segment_distance(xy, pj, pj_next, axis=0) < narrowest  # (M,)
         across = left & right[j]  # corner i on the left, corner j on the right
         facing = (left & right_edge[j]) | (right & left_edge[j])
         return narrow | jnp.where(close_pair, across, 0) | jnp.where(close_edge, facing, 0)
 
     narrow = jax.lax.fori_loop(0, m, partner, jnp.zeros((m,), jnp.int32))
     narrow = jax.lax.reduce(narrow, jnp.int32(0), jax.lax.bitwise_or, (0,))
-    return (narrow & bit[:, 0]) != 0
+    return (narrow & bit) != 0
 
 
 def drc_tangent(pose: Array, centre: Array, side: Array, radius: Array) -> tuple[Array, Array]:
@@ -306,30 +306,49 @@ def path_test(
     the straight path from the robot to the DRC tangent point than R_D. The candidate moves to the intruder
     nearest to it, passed on the side of the path where that corner lies; with ``cfg.side_guard`` set, an
     intruder nearer than R_D + side_guard is passed on the side of the robot's heading where it lies.
+
+    The corners' offsets from the robot and their distances do not change from one replacement to the
+    next and are computed once, as x and y rows.
+
+    Args:
+      pose: (3,) [m, m, rad] robot pose.
+      target: (2,) [m] the candidate.
+      target_beam: () int32 its beam.
+      side: () int32 its passing side (+1 left, -1 right).
+      corners: this step's corners (M slots).
+      gains: for R_D.
+      cfg: static configuration.
+
+    Returns:
+      (point (2,) [m], beam () int32, side () int32): the turning point after B2.
     """
+    xy = corners.points.T  # (2, M) x and y rows
+    rel = xy - pose[:2, None]  # (2, M) [m] offsets of the corners from the robot
+    reach = safe_norm(rel, axis=0)  # (M,) [m]
 
     def body(_, carry):
         point, beam, s = carry
         via, inside = drc_tangent(pose, point, s, gains.RD)
         path = via[:2] - pose[:2]
-        rel = corners.points - pose[:2]
-        dist_path = point_segment_distance(corners.points, pose[:2], via[:2])
+        dist_path = point_segment_distance(xy, pose[:2, None], via[:2, None], axis=0)
         intrude = (
             corners.valid
             & (corners.beam != beam)
-            & (safe_norm(rel) < safe_norm(point - pose[:2]))
-            & (dot(rel, path) > 0.0)
+            & (reach < safe_norm(point - pose[:2]))
+            & (dot(rel, path[:, None], axis=0) > 0.0)
             & (dist_path < gains.RD)
             & ~inside
         )
-        j = jnp.argmin(jnp.where(intrude, safe_norm(corners.points - point), jnp.inf))
-        move = jnp.any(intrude)
-        new_side = jnp.where(cross(path, rel[j]) > 0.0, 1, -1).astype(jnp.int32)
+        nearest, j = _first_min(jnp.where(intrude, safe_norm(xy - point[:, None], axis=0), jnp.inf))
+        move = nearest < jnp.inf  # some corner intrudes
+        corner = jnp.stack([xy[0, j], xy[1, j]])
+        rel_j = corner - pose[:2]
+        new_side = jnp.where(cross(path, rel_j) > 0.0, 1, -1).astype(jnp.int32)
         if cfg.side_guard is not None:
-            near = safe_norm(rel[j]) < gains.RD + cfg.side_guard
-            new_side = jnp.where(near, _heading_side(pose, rel[j]), new_side)
+            near = safe_norm(rel_j) < gains.RD + cfg.side_guard
+            new_side = jnp.where(near, _heading_side(pose, rel_j), new_side)
         return (
-            jnp.where(move, corners.points[j], point),
+            jnp.where(move, corner, point),
             jnp.where(move, corners.beam[j], beam),
             jnp.where(move, new_side, s),
         )
@@ -369,6 +388,42 @@ def _quantise(length: Array) -> Array:
     return jnp.round(jnp.minimum(length, 1e5) / _TIE).astype(jnp.int32)
 
 
+def _first_min(values: Array) -> tuple[Array, Array]:
+    """Minimum of a float array along its last axis, and the first index where it is reached (int32).
+
+    The index is ``jnp.argmin``'s for values without NaN. It is found by two plain minima (the second over
+    the indices, held as floats: exact below 2**24) because XLA:CPU vectorises a float minimum but neither
+    the paired value-and-index reduction of ``argmin`` nor an int32 minimum, which run 3-8x slower.
+    """
+    least = jnp.min(values, axis=-1)
+    n = values.shape[-1]
+    index = jnp.arange(n, dtype=values.dtype)
+    first = jnp.min(jnp.where(values == least[..., None], index, n), axis=-1)
+    return least, first.astype(jnp.int32)
+
+
+def _segment_tries(gap: Array, cost: Array, alive: Array, cfg: SimConfig) -> tuple[Array, Array]:
+    """A2's order of tries: the cheapest candidate, then the cheapest of the other free segments, and so on.
+
+    Args:
+      gap: (N,) int32 free segment of each candidate.
+      cost: (N,) float32 quantised detour lengths (``_quantise``), as floats (exact: see ``search``).
+      alive: (N,) bool candidates that may be tried.
+      cfg: static configuration (``max_segment_tries``).
+
+    Returns:
+      (tries, live): (T,) int32 candidate of each try (cheapest detour, lowest slot on ties) and (T,) bool
+      whether it names a candidate (False once every free segment has been tried).
+    """
+
+    def next_try(alive, _):
+        least, i = _first_min(jnp.where(alive, cost, _NEVER))
+        return alive & (gap != gap[i]), (i, least < _NEVER)
+
+    _, (tries, live) = jax.lax.scan(next_try, alive, None, length=cfg.max_segment_tries)
+    return tries, live
+
+
 def search(
     pose: Array,
     goal: Array,
@@ -394,24 +449,33 @@ def search(
     """
     straight = corridor_free(pose, goal, scan, cfg) | ~jnp.any(scan.hit)
     cand = free_segment_candidates(scan, groups, cfg)
-    detour = _quantise(safe_norm(cand.points - pose[:2]) + safe_norm(goal - cand.points))
+    # The two slots of a beam are one point: detours per beam, on x and y rows, serve both halves. The
+    # quantised lengths are integer-valued float32 roundings below 2**30, which float32 holds exactly: as
+    # floats they compare as the integers do, and their minima are vectorised (``_first_min``).
+    xy = scan.points.T  # (2, K)
+    beam_detour = _quantise(
+        safe_norm(xy - pose[:2, None], axis=0) + safe_norm(goal[:, None] - xy, axis=0)
+    ).astype(jnp.float32)
+    detour = jnp.concatenate([beam_detour, beam_detour])
     width = passage_width(gains, cfg)
     alive0 = cand.valid & (cand.width > width)
     if cfg.side_guard is not None:
-        alive0 = alive0 & heading_side_ok(pose, cand.points, cand.side, gains, cfg)
+        k = scan.hit.shape[0]
+        alive0 = alive0 & jnp.concatenate(
+            [
+                heading_side_ok(pose, scan.points, cand.side[:k], gains, cfg),
+                heading_side_ok(pose, scan.points, cand.side[k:], gains, cfg),
+            ]
+        )
     dists = corner_distances(corners)
 
     # A2-B1: candidates are tried in detour order, each failed test dropping its free segment, so the tried
     # candidates are the best of each free segment in turn whatever the tests say: pick them first, then
     # test them side by side and take the first that passes.
-    def next_try(alive, _):
-        i = jnp.argmin(jnp.where(alive, detour, _NEVER))
-        return alive & (cand.gap != cand.gap[i]), (i, jnp.any(alive))
-
-    _, (tries, live) = jax.lax.scan(next_try, alive0, None, length=cfg.max_segment_tries)
+    tries, live = _segment_tries(cand.gap, detour, alive0, cfg)
     narrow = passages_too_narrow(
         pose,
-        cand.points[tries],
+        scan.points[cand.beam[tries]],
         cand.beam[tries],
         cand.side[tries],
         corners,
@@ -424,14 +488,14 @@ def search(
         found = jnp.any(accept)
         pick = jnp.where(found, tries[jnp.argmax(accept)], 0)
         point, _, side = path_test(
-            pose, cand.points[pick], cand.beam[pick], cand.side[pick], corners, gains, cfg
+            pose, scan.points[cand.beam[pick]], cand.beam[pick], cand.side[pick], corners, gains, cfg
         )
     else:
         # B2 for every tried candidate, then the first whose path clears the scan; if none does, there
         # is no passage (a local minimum).
-        points, _, sides = jax.vmap(
-            lambda t: path_test(pose, cand.points[t], cand.beam[t], cand.side[t], corners, gains, cfg)
-        )(tries)
+        points, _, sides = jax.vmap(lambda b, s: path_test(pose, scan.points[b], b, s, corners, gains, cfg))(
+            cand.beam[tries], cand.side[tries]
+        )
         clear = jax.vmap(lambda q, s: path_clear(pose, q, s, scan, gains, cfg))(points, sides)
         first = jnp.argmax(accept & clear)
         point, side = points[first], sides[first]
