@@ -527,6 +527,19 @@ def test_capped_law_keeps_eq7_plus_the_cap_term():
     np.testing.assert_allclose(dv, expected, rtol=1e-5, atol=1e-6)
 
 
+def test_held_turn_changes_eq7_by_the_reversed_turn_only():
+    # With the law's w reversed (turn_hold), V' along the error dynamics is Eq. 7 + 2 w sin(e3) / k2: the
+    # heading term of V = ... + (1 - cos e3) / k2 is the only one w enters (its e1 e2 terms cancel).
+    gains = Gains.paper_dm()
+    e = jnp.array([[-0.3, -0.2, 0.4], [-0.1, 0.3, -1.0], [-0.05, 0.0, 2.0]])
+    v_nv, w_nv = jnp.float32(0.3), jnp.float32(0.2)
+    v, w = control_law(e, v_nv, w_nv, gains)
+    grad = jax.vmap(jax.grad(lambda x: lyapunov(x, gains)))(e)
+    dv = jnp.sum(grad * error_dynamics(e, v, -w, v_nv, w_nv), axis=-1)
+    expected = lyapunov_derivative(e, v_nv, gains) + 2.0 * w * jnp.sin(e[:, 2]) / gains.k2
+    np.testing.assert_allclose(dv, expected, rtol=1e-5, atol=1e-6)
+
+
 def _facing_wall(bottom: float, top: float, goal: list[float]):
     """(world, state): a wall at x = 0.45 from y = bottom to top, the robot at the origin heading +x at
     Vmax (0.33 m/s, w = 0), 0.2 m from the wall with its body."""

@@ -109,7 +109,8 @@ def held_turn(state: SimState, v_cmd: Array, w_cmd: Array, cfg: SimConfig) -> Ar
     the robot can swing between the two plans for the rest of the horizon. While the robot is slower than
     ``cfg.turn_hold`` and the law asks v <= 0, an asked turn against the robot's present rotation is
     turned round (same rate, the present direction): the robot keeps turning the way it was until some
-    plan's via pose lies ahead of it, which a full turn always brings.
+    plan's via pose lies ahead of it. Only w changes, and along the error dynamics V' is then Eq. 7 +
+    2 w sin(e3) / k2 (w the law's): the heading term may grow while the robot turns the long way round.
 
     Args:
       state: the state before the step (``v``, ``w``).
