@@ -104,3 +104,23 @@ def test_gap_is_a_free_segment_only_where_the_range_jumps(far_x, groups_expected
     walls = [[(3.0, -2.0), (3.0, -0.2)], [(3.0, 0.2), (3.0, 2.0)], [(far_x, -9.0), (far_x, 9.0)]]
     _, _, groups = scan_of(walls=walls)
     assert int(np.sum(groups.start)) == groups_expected
+
+
+def test_default_capacity_holds_every_corner_of_clutter_scans():
+    """The busiest scans of the clutter suite fit ``max_corners``: none of their corners is dropped."""
+    from turnpoint_jax.generators import obstacle_clearance, worlds_from_spec
+
+    roomy = SimConfig(max_corners=CFG.num_beams)  # room for every beam: nothing can be dropped
+    rng = np.random.default_rng(0)
+    most = 0
+    for spec in worlds_from_spec("random:4:seed=5", validate=False):
+        (x0, y0, x1, y1) = spec.bounds
+        xy = rng.uniform([x0 + 0.3, y0 + 0.3], [x1 - 0.3, y1 - 0.3], size=(400, 2))
+        xy = xy[obstacle_clearance(spec, xy) > CFG.radius][:64]
+        poses = jnp.asarray(np.column_stack([xy, rng.uniform(-np.pi, np.pi, len(xy))]), jnp.float32)
+        world = to_world(spec)
+        count = jax.jit(
+            jax.vmap(lambda p: extract_corners(raycast(p, world, roomy), roomy)[0].valid.sum())
+        )(poses)
+        most = max(most, int(np.max(count)))
+    assert 48 < most <= CFG.max_corners  # more than the old capacity held, and within this one

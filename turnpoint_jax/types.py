@@ -123,9 +123,9 @@ class SimConfig:
     break_distance: float = 0.5  # [m] consecutive returns farther apart start a new group
     split_threshold: float = 0.05  # [m] iterative end-point fit splits while a point is this far off
     split_iterations: int = 4  # rounds of splitting: up to 15 splits per group
-    max_corners: int = 48  # capacity of the corner list of one scan
+    max_corners: int = 96  # capacity of the corner list of one scan (a clutter scan reaches 88)
     # Turning-point search (METHOD.md A2-B2).
-    max_segment_tries: int = 6  # free segments tried by A2-B1 before declaring a local minimum
+    max_segment_tries: int = 12  # free segments tried by A2-B1 before declaring a local minimum
     path_test_iterations: int = 6  # B2 corner replacements at most
     # Planner margins (METHOD.md 9.3, docs/margins.md): the defaults are measured; the values in
     # PAPER_SETTINGS (None / 0.0) turn each off, the method as printed (SimConfig.paper_settings()).
