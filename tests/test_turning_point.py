@@ -261,3 +261,28 @@ def test_memory_survives_turning_and_is_forgotten_on_a_free_corridor():
     assert int(tp.mode) == MODE_TURNING and int(tp.memory) == RIGHT
     tp, _ = decide((6.0, 0.0), memory=RIGHT)
     assert int(tp.mode) == MODE_STRAIGHT and int(tp.memory) == 0
+
+
+@pytest.mark.parametrize("tries", [3, 12])
+def test_tries_are_the_cheapest_of_each_free_segment_in_turn(tries):
+    """A2's order against a plain sort: each free segment's cheapest candidate (lowest slot on ties),
+    the segments by that cost, at most ``max_segment_tries`` of them, then no more tries."""
+    from turnpoint_jax.turning_point import _segment_tries
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        n = 40
+        gap = rng.integers(0, 9, n).astype(np.int32)
+        cost = rng.integers(0, 15, n).astype(np.float32)  # integer-valued, as the quantised detours
+        alive = rng.random(n) < 0.7
+        got, live = jax.jit(_segment_tries, static_argnums=3)(
+            jnp.asarray(gap), jnp.asarray(cost), jnp.asarray(alive), SimConfig(max_segment_tries=tries)
+        )
+        best = {}
+        for i in np.flatnonzero(alive):  # ascending slots: the first of equal costs stays
+            if gap[i] not in best or cost[i] < cost[best[gap[i]]]:
+                best[gap[i]] = i
+        expected = sorted(best.values(), key=lambda i: (cost[i], i))[:tries]
+        live = np.asarray(live)
+        assert live.sum() == len(expected) and live[: len(expected)].all()
+        assert np.asarray(got)[: len(expected)].tolist() == expected
