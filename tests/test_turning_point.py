@@ -286,3 +286,11 @@ def test_tries_are_the_cheapest_of_each_free_segment_in_turn(tries):
         live = np.asarray(live)
         assert live.sum() == len(expected) and live[: len(expected)].all()
         assert np.asarray(got)[: len(expected)].tolist() == expected
+
+
+@pytest.mark.parametrize("tries", [0, 32])
+def test_tries_beyond_one_bit_each_in_an_int32_are_refused(tries):
+    """B1 holds one bit per tried candidate in an int32: 1 to 31 tries, refused at configuration time."""
+    with pytest.raises(ValueError, match="max_segment_tries: expected 1 to 31"):
+        SimConfig(max_segment_tries=tries)
+    assert SimConfig(max_segment_tries=31).max_segment_tries == 31

@@ -95,6 +95,9 @@ PAPER_GAINS: dict[str, float] = {
 }
 
 
+#: The most free segments A2-B1 can try in one step (``SimConfig.max_segment_tries``).
+MAX_SEGMENT_TRIES = 31
+
 #: Planners a rollout can run: the turning-point method and the baselines (turnpoint_jax.baselines).
 PLANNERS = ("tps", "vfh", "cvm", "dwa")
 
@@ -145,6 +148,10 @@ class SimConfig:
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r} (known: {', '.join(PLANNERS)})")
+        if not 1 <= self.max_segment_tries <= MAX_SEGMENT_TRIES:
+            # B1 holds one bit per tried candidate in an int32 (turning_point.passages_too_narrow).
+            tries = self.max_segment_tries
+            raise ValueError(f"max_segment_tries: expected 1 to {MAX_SEGMENT_TRIES}, got {tries}")
 
     @property
     def num_steps(self) -> int:
