@@ -294,3 +294,91 @@ def test_tries_beyond_one_bit_each_in_an_int32_are_refused(tries):
     with pytest.raises(ValueError, match="max_segment_tries: expected 1 to 31"):
         SimConfig(max_segment_tries=tries)
     assert SimConfig(max_segment_tries=31).max_segment_tries == 31
+
+
+def _box_room_scans(n: int, seed: int):
+    """Scans of ``n`` box rooms from random free poses: (poses, worlds, scans, corners, groups)."""
+    from turnpoint_jax.bench import box_worlds
+    from turnpoint_jax.robot import clearance
+    from turnpoint_jax.world import pack_worlds
+
+    worlds = pack_worlds(box_worlds(n, 15, seed))
+    rng = np.random.default_rng(seed)
+    poses = []
+    for i in range(n):
+        world = jax.tree.map(lambda a, i=i: a[i], worlds)
+        while True:  # a pose whose disc is free
+            pose = rng.uniform([1.0, 1.0, -math.pi], [9.0, 7.0, math.pi]).astype(np.float32)
+            if float(clearance(jnp.asarray(pose[:2]), world, CFG.radius)) > 0.05:
+                poses.append(pose)
+                break
+    poses = jnp.asarray(np.stack(poses))
+    scans = jax.vmap(lambda p, w: raycast(p, w, CFG))(poses, worlds)
+    corners, groups = jax.vmap(lambda s: extract_corners(s, CFG))(scans)
+    return poses, worlds, scans, corners, groups
+
+
+def test_first_clear_is_the_first_accepted_try_whose_path_clears():
+    """``_first_clear`` (accepted tries two at a time, stopping at the first clear path) against B2 and the
+    body test run on every try in turn, in plain Python. A wide body clearance makes early tries fail, so
+    some worlds need several rounds and some find no clear path at all."""
+    from turnpoint_jax.turning_point import _first_clear, path_clear
+
+    cfg = SimConfig(body_clearance=0.4)
+    poses, worlds, scans, corners, _ = _box_room_scans(24, 5)
+    rng = np.random.default_rng(7)
+    tries = 12
+    beams = jnp.asarray(rng.integers(0, 181, (24, tries)), jnp.int32)
+    sides = jnp.asarray(rng.choice([-1, 1], (24, tries)), jnp.int32)
+    accept = jnp.asarray(rng.random((24, tries)) < 0.6)
+    got_beam, got_side, got_found = jax.jit(
+        jax.vmap(lambda p, s, c, b, sd, a: _first_clear(p, s, c, b, sd, a, GAINS, cfg))
+    )(poses, scans, corners, beams, sides, accept)
+    one_b2 = jax.jit(lambda p, s, c, b, sd: path_test(p, s.points[b], b, sd, c, GAINS, cfg))
+    one_clear = jax.jit(lambda p, q, sd, s: path_clear(p, q, sd, s, GAINS, cfg))
+    rounds = []
+    for w in range(24):
+        scan, corner = jax.tree.map(lambda a, w=w: a[w], (scans, corners))
+        expected, rank = None, 0
+        for t in np.flatnonzero(np.asarray(accept[w])):
+            point, beam, side = one_b2(poses[w], scan, corner, beams[w, t], sides[w, t])
+            if bool(one_clear(poses[w], point, side, scan)):
+                expected = (int(beam), int(side))
+                break
+            rank += 1
+        rounds.append(rank // 2 + 1 if expected else 0)
+        assert bool(got_found[w]) == (expected is not None)
+        if expected is not None:
+            assert (int(got_beam[w]), int(got_side[w])) == expected
+    assert max(rounds) >= 2 and 0 in rounds  # the loop's later rounds and its no-passage exit were used
+
+
+def test_turning_point_carries_the_scan_points_derivative():
+    """The decisions are made without derivatives and the turning point read from the scan: its
+    derivative in the pose is the hit point's, checked against central differences of the whole search
+    where the decision does not change (float32: differences of 1 mm)."""
+    poses, worlds, scans, _, _ = _box_room_scans(6, 2)
+
+    def point(pose, world):
+        scan = raycast(pose, world, CFG)
+        corners, groups = extract_corners(scan, CFG)
+        tp = search(pose, world.goal, scan, corners, groups, jnp.int32(0), GAINS, CFG)
+        return tp.point, tp.mode
+
+    jac = jax.jit(jax.vmap(jax.jacrev(lambda p, w: point(p, w)[0])))(poses, worlds)
+    at = jax.jit(jax.vmap(point))
+    checked = 0
+    h = 1e-3
+    for i in range(3):
+        step = jnp.zeros_like(poses).at[:, i].set(h)
+        (hi, mode_hi), (lo, mode_lo) = at(poses + step, worlds), at(poses - step, worlds)
+        base_mode = at(poses, worlds)[1]
+        for w in range(6):
+            same = int(mode_hi[w]) == int(mode_lo[w]) == int(base_mode[w]) == MODE_TURNING
+            diff = np.asarray(hi[w] - lo[w])
+            if not same or np.max(np.abs(diff)) > 0.05:  # the decision moved to another point
+                continue
+            np.testing.assert_allclose(np.asarray(jac[w, :, i]), diff / (2 * h), atol=2e-2)
+            checked += 1
+    assert checked >= 6
+    assert np.any(np.abs(np.asarray(jac)) > 0.1)  # the derivative is not zeroed by the decisions

@@ -28,7 +28,7 @@ from turnpoint_jax.geometry import (
     safe_norm,
     wrap_angle,
 )
-from turnpoint_jax.masked import last_index, next_index
+from turnpoint_jax.masked import last_index, next_index, pack_indices
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
     MODE_STRAIGHT,
@@ -255,7 +255,10 @@ def passages_too_narrow(
         facing = (left & right_edge[j]) | (right & left_edge[j])
         return narrow | jnp.where(close_pair, across, 0) | jnp.where(close_edge, facing, 0)
 
-    narrow = jax.lax.fori_loop(0, m, partner, jnp.zeros((m,), jnp.int32))
+    # Partners past the last valid corner add nothing: the loop stops there (the batch's busiest scan,
+    # under vmap), not at the capacity.
+    partners = jnp.max(jnp.where(corners.valid, jnp.arange(1, m + 1), 0))
+    narrow = jax.lax.fori_loop(0, partners, partner, jnp.zeros((m,), jnp.int32))
     narrow = jax.lax.reduce(narrow, jnp.int32(0), jax.lax.bitwise_or, (0,))
     return (narrow & bit) != 0
 
@@ -436,6 +439,11 @@ def search(
 ) -> TurningPoint:
     """One turning-point decision for one robot (METHOD.md sections 2-3).
 
+    Every decision of the search is piecewise constant in the scan: the turning point is always a scan
+    point (a corner, an end point of a free segment or of the scan) or the goal. So the decisions are made
+    on the inputs without their derivatives (``_decide``), where loops may stop once the batch is done,
+    and the turning point is then read from the scan's points, which carry the derivative.
+
     Args:
       pose: (3,) robot pose.
       goal: (2,) goal position.
@@ -447,6 +455,28 @@ def search(
     Returns:
       The turning point (the goal in straight mode), its side, the mode and the updated memory.
     """
+    beam, side, mode, memory = _decide(
+        *jax.lax.stop_gradient((pose, goal, scan, corners, groups, memory, gains)), cfg
+    )
+    return TurningPoint(
+        point=jnp.where(mode == MODE_STRAIGHT, goal, scan.points[beam]),
+        side=side,
+        mode=mode,
+        memory=memory,
+    )
+
+
+def _decide(
+    pose: Array,
+    goal: Array,
+    scan: Scan,
+    corners: Corners,
+    groups: Groups,
+    memory: Array,
+    gains: Gains,
+    cfg: SimConfig,
+) -> tuple[Array, Array, Array, Array]:
+    """``search``'s decisions: (beam of the turning point, its side, the mode, the updated memory)."""
     straight = corridor_free(pose, goal, scan, cfg) | ~jnp.any(scan.hit)
     cand = free_segment_candidates(scan, groups, cfg)
     # The two slots of a beam are one point: detours per beam, on x and y rows, serve both halves. The
@@ -473,11 +503,12 @@ def search(
     # candidates are the best of each free segment in turn whatever the tests say: pick them first, then
     # test them side by side and take the first that passes.
     tries, live = _segment_tries(cand.gap, detour, alive0, cfg)
+    beams, sides = cand.beam[tries], cand.side[tries]
     narrow = passages_too_narrow(
         pose,
-        scan.points[cand.beam[tries]],
-        cand.beam[tries],
-        cand.side[tries],
+        scan.points[beams],
+        beams,
+        sides,
         corners,
         dists,
         cfg,
@@ -486,42 +517,101 @@ def search(
     accept = live & ~narrow
     if cfg.body_clearance is None:
         found = jnp.any(accept)
-        pick = jnp.where(found, tries[jnp.argmax(accept)], 0)
-        point, _, side = path_test(
-            pose, scan.points[cand.beam[pick]], cand.beam[pick], cand.side[pick], corners, gains, cfg
+        pick = jnp.argmax(accept)
+        _, beam, side = path_test(
+            pose, scan.points[beams[pick]], beams[pick], sides[pick], corners, gains, cfg
         )
     else:
-        # B2 for every tried candidate, then the first whose path clears the scan; if none does, there
-        # is no passage (a local minimum).
-        points, _, sides = jax.vmap(lambda b, s: path_test(pose, scan.points[b], b, s, corners, gains, cfg))(
-            cand.beam[tries], cand.side[tries]
-        )
-        clear = jax.vmap(lambda q, s: path_clear(pose, q, s, scan, gains, cfg))(points, sides)
-        first = jnp.argmax(accept & clear)
-        point, side = points[first], sides[first]
-        found = jnp.any(accept & clear)
+        beam, side, found = _first_clear(pose, scan, corners, beams, sides, accept, gains, cfg)
 
     # Local minimum: the extreme returned points, on the remembered side once one is chosen.
     k = scan.hit.shape[0]
-    idx = jnp.arange(k)
-    left_end = scan.points[jnp.max(jnp.where(scan.hit, idx, -1)).clip(0)]
-    right_end = scan.points[jnp.min(jnp.where(scan.hit, idx, k)).clip(max=k - 1)]
+    idx = jnp.arange(k, dtype=jnp.int32)
+    left_beam = jnp.max(jnp.where(scan.hit, idx, -1)).clip(0)
+    right_beam = jnp.min(jnp.where(scan.hit, idx, k)).clip(max=k - 1)
+    left_end, right_end = scan.points[left_beam], scan.points[right_beam]
     left_cost = _quantise(safe_norm(left_end - pose[:2]) + safe_norm(goal - left_end))
     right_cost = _quantise(safe_norm(right_end - pose[:2]) + safe_norm(goal - right_end))
     fresh = jnp.where(left_cost <= right_cost, LEFT, RIGHT)
     escape = jnp.where(memory != 0, memory, fresh).astype(jnp.int32)
-    minimum_point = jnp.where(escape == LEFT, left_end, right_end)
     # Escaping around the left end keeps it on the robot's right, and the other way round.
+    minimum_beam = jnp.where(escape == LEFT, left_beam, right_beam)
     minimum_side = -escape
 
     mode = jnp.where(straight, MODE_STRAIGHT, jnp.where(found, MODE_TURNING, MODE_LOCAL_MINIMUM))
     is_min = mode == MODE_LOCAL_MINIMUM
-    return TurningPoint(
-        point=jnp.where(straight, goal, jnp.where(is_min, minimum_point, point)),
-        side=jnp.where(is_min, minimum_side, side).astype(jnp.int32),
-        mode=mode.astype(jnp.int32),
-        memory=jnp.where(straight, 0, jnp.where(is_min, escape, memory)).astype(jnp.int32),
+    return (
+        jnp.where(is_min, minimum_beam, beam).astype(jnp.int32),
+        jnp.where(is_min, minimum_side, side).astype(jnp.int32),
+        mode.astype(jnp.int32),
+        jnp.where(straight, 0, jnp.where(is_min, escape, memory)).astype(jnp.int32),
     )
+
+
+#: Accepted tries that go through B2 and the body test side by side, per round of ``_first_clear``.
+CLEAR_SLOTS = 2
+
+
+def _first_clear(
+    pose: Array,
+    scan: Scan,
+    corners: Corners,
+    beams: Array,
+    sides: Array,
+    accept: Array,
+    gains: Gains,
+    cfg: SimConfig,
+) -> tuple[Array, Array, Array]:
+    """B2 and the body test (``cfg.body_clearance``) for the tries B1 accepted, in try order, until one clears.
+
+    The accepted tries are packed in order and taken ``CLEAR_SLOTS`` at a time; the loop ends once a path
+    clears or every accepted try has failed (then there is no passage: a local minimum). The first
+    accepted try nearly always clears, so a batch usually runs one round instead of B2 for every try.
+
+    Args:
+      pose: (3,) robot pose.
+      scan, corners: this step's scan and corners.
+      beams, sides: (T,) beam and passing side of each try.
+      accept: (T,) bool tries that B1 accepted.
+      gains: for R_D.
+      cfg: static configuration.
+
+    Returns:
+      (beam () int32, side () int32, found () bool): the turning point after B2 of the first accepted try
+      whose path clears the scan.
+    """
+    num = accept.shape[0]
+    order, _ = pack_indices(accept, num)  # accepted tries first, in try order
+    count = jnp.sum(accept)
+    slots = jnp.arange(CLEAR_SLOTS)
+
+    def one(b, s):
+        _, beam, side = path_test(pose, scan.points[b], b, s, corners, gains, cfg)
+        return beam, side, path_clear(pose, scan.points[beam], side, scan, gains, cfg)
+
+    def unfinished(carry):
+        start, found, _, _ = carry
+        return ~found & (start < count)
+
+    def round_(carry):
+        start, found, beam, side = carry
+        at = start + slots
+        pick = order[jnp.minimum(at, num - 1)]
+        new_beams, new_sides, clear = jax.vmap(one)(beams[pick], sides[pick])
+        clear = clear & (at < count)
+        first = jnp.argmax(clear)
+        return (
+            start + CLEAR_SLOTS,
+            jnp.any(clear),
+            jnp.where(jnp.any(clear), new_beams[first], beam),
+            jnp.where(jnp.any(clear), new_sides[first], side),
+        )
+
+    zero = jnp.zeros((), jnp.int32)
+    _, found, beam, side = jax.lax.while_loop(
+        unfinished, round_, (zero, jnp.array(False), beams[0], sides[0])
+    )
+    return beam, side, found
 
 
 def parse_settings(text: str) -> dict[str, float | None]:
