@@ -42,6 +42,7 @@ from jax import Array
 from turnpoint_jax.geometry import safe_norm
 from turnpoint_jax.robot import clearance
 from turnpoint_jax.rollout import init_state, step
+from turnpoint_jax.turning_point import DECISION
 from turnpoint_jax.types import Gains, SimConfig, SimState, World
 
 
@@ -57,6 +58,11 @@ class SurrogateConfig:
     chunk: int = 50  # steps per chunk (a batch whose rollouts are all done skips the rest, chunk by chunk)
     remat_step: bool = True  # rematerialise each step (reverse mode keeps its carry, not its intermediates)
     remat_chunk: bool = False  # also rematerialise each chunk (a carry per chunk, one more forward pass)
+
+#: What a rematerialised step keeps for reverse mode besides its carry: the turning-point search's
+#: decisions (a few integers per world), so that the backward pass recomputes neither the corners nor
+#: the search, which only feed those decisions.
+STEP_POLICY = jax.checkpoint_policies.save_only_these_names(DECISION)
 
 
 class Terms(NamedTuple):
@@ -134,7 +140,7 @@ def _chunk(
     """``length`` steps of a batch; skipped (frozen states need no steps) once every rollout is done."""
     one = functools.partial(_one_step, cfg=cfg, scfg=scfg)
     if scfg.remat_step:
-        one = jax.checkpoint(one)
+        one = jax.checkpoint(one, policy=STEP_POLICY)
     batched = jax.vmap(one, in_axes=(0, 0, gains_axis, None))
 
     def run(c):

@@ -27,7 +27,7 @@ import pytest
 
 from optimise.objective import SurrogateConfig, surrogate_terms
 from optimise.params import BOUNDS, BoundsError, from_gains, make_space, rd_bounds, to_gains
-from optimise.tune import HISTORY_COLUMNS, aggregate, history_csv, read_history
+from optimise.tune import HISTORY_COLUMNS, Hyper, aggregate, history_csv, read_history
 from turnpoint_jax import cli
 from turnpoint_jax.control import lyapunov_derivative
 from turnpoint_jax.gains_io import load_gains_file
@@ -458,3 +458,33 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys, tune_env, full_run
             "3",
         ],
     )
+
+
+def test_saved_decisions_give_the_gradient_of_recomputed_ones(monkeypatch):
+    """The rematerialised step keeps the search's decisions (``STEP_POLICY``) instead of recomputing them
+    in the backward pass: the gradient is the one with nothing kept, to float32 rounding, on rooms where
+    the robot turns around boxes."""
+    import optimise.objective as objective
+    from turnpoint_jax.bench import box_worlds
+
+    worlds = pack_worlds(box_worlds(4, 15, 3))
+    cfg = SimConfig(max_time=12.0)
+    scfg = SurrogateConfig(chunk=40)
+    space = make_space()
+    base = Gains.paper_dm()
+    raw0 = jnp.asarray(from_gains(base, space), jnp.float32)
+    hyper = Hyper()
+    damping = jnp.asarray([hyper.decay, hyper.state_clip], jnp.float32)  # the backward pass as tuned
+
+    def total(r):
+        return jnp.mean(surrogate_terms(worlds, to_gains(r, base, space), cfg, scfg, damping=damping).total)
+
+    def gradient():  # traced afresh, so that it reads the policy of the moment
+        return jax.jit(jax.grad(total))(raw0)
+
+    saved = np.asarray(gradient())
+    monkeypatch.setattr(objective, "STEP_POLICY", None)
+    recomputed = np.asarray(gradient())
+    scale = np.max(np.abs(recomputed))
+    assert scale > 1e-3 and np.all(np.isfinite(saved))
+    np.testing.assert_allclose(saved, recomputed, rtol=0, atol=2e-3 * scale)

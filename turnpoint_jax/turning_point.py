@@ -18,6 +18,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import Array
+from jax.ad_checkpoint import checkpoint_name
 
 from turnpoint_jax.corners import Groups
 from turnpoint_jax.geometry import (
@@ -44,6 +45,9 @@ from turnpoint_jax.types import (
 # then gives the same choice whatever float rounding the batch's vectorisation produces.
 _TIE = 1e-4  # [m]
 _NEVER = 2**30  # quantised cost of a dropped candidate
+
+#: ``jax.ad_checkpoint.checkpoint_name`` of the search's decisions (``search``).
+DECISION = "turning_point_decision"
 
 LEFT = 1  # remembered local-minimum side: escape around the scan's left end point p_le
 RIGHT = -1  # escape around its right end point p_re
@@ -455,9 +459,9 @@ def search(
     Returns:
       The turning point (the goal in straight mode), its side, the mode and the updated memory.
     """
-    beam, side, mode, memory = _decide(
-        *jax.lax.stop_gradient((pose, goal, scan, corners, groups, memory, gains)), cfg
-    )
+    decision = _decide(*jax.lax.stop_gradient((pose, goal, scan, corners, groups, memory, gains)), cfg)
+    # Named, so that a rematerialised step can keep these few integers instead of recomputing them.
+    beam, side, mode, memory = jax.tree.map(lambda x: checkpoint_name(x, DECISION), decision)
     return TurningPoint(
         point=jnp.where(mode == MODE_STRAIGHT, goal, scan.points[beam]),
         side=side,
