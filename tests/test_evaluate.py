@@ -91,3 +91,20 @@ def test_csv_has_one_row_per_world_and_empty_cells_for_missing_values():
     assert [r["name"] for r in parsed] == ["a", "b"]
     assert parsed[1]["time_to_goal_s"] == "" and parsed[0]["extra"] == ""
     assert math.isclose(float(parsed[0]["time_to_goal_s"]), 3.5)
+
+
+@pytest.mark.parametrize(
+    "worlds, chunk, devices, expected",
+    [
+        (250, 256, 1, 250),  # the whole suite side by side
+        (250, 256, 2, 125),  # halves, not a copy of the whole suite on each device
+        (251, 256, 2, 126),  # the odd world rounds up
+        (1000, 256, 2, 256),  # capped by the chunk: the rest stream through
+        (1, 256, 4, 2),  # never fewer than two (a batch of one compiles differently)
+    ],
+)
+def test_slots_per_device_split_the_suite_over_the_devices(worlds, chunk, devices, expected):
+    from turnpoint_jax.evaluate import slots_per_device
+
+    assert slots_per_device(worlds, chunk, devices) == expected
+    assert slots_per_device(worlds, chunk, devices) * devices >= min(worlds, chunk * devices)

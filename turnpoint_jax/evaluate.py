@@ -109,6 +109,16 @@ class _Progress:
         return time.perf_counter() - self.start
 
 
+def slots_per_device(worlds: int, chunk: int, devices: int) -> int:
+    """Slots each device runs for ``worlds`` worlds over ``devices`` devices: at most ``chunk``, enough
+    for every device to hold its share of the worlds at once, and at least ``MIN_SLOTS``.
+
+    Splitting a suite over more devices gives each fewer slots, not idle copies: a suite of 250 worlds
+    runs 125 slots on each of two devices, not 250.
+    """
+    return max(MIN_SLOTS, min(chunk, -(-worlds // devices)))
+
+
 def run_worlds(
     specs: Sequence[WorldSpec],
     gains: Gains,
@@ -123,8 +133,9 @@ def run_worlds(
     ``capacities`` fixes the (segment, circle) capacities of the batch (default: the largest world's
     counts rounded up to a multiple of 16); ``evaluate`` passes each world's ``capacity_class``.
 
-    ``slots`` fixes the slots per device (default ``min(chunk, len(specs))``); the processes of a
-    multi-process run pass the same value, so each device runs the same program as in a single process.
+    ``slots`` fixes the slots per device (default ``slots_per_device`` of the worlds over this process's
+    devices); the processes of a multi-process run pass the same value, computed over every device of the
+    run, so that each process runs the same program.
 
     The batch runs ``cfg.chunk_steps`` steps at a time; each finished rollout hands its slot to the next
     world, so a long rollout does not hold up the others and nobody pays for the whole horizon. A
@@ -139,13 +150,14 @@ def run_worlds(
         circ_cap = _round_up(max(len(s.circles) for s in specs))
     else:
         seg_cap, circ_cap = capacities
-    # Every device of this process (sharding.world_mesh) runs its own min(chunk, worlds) slots: each then
-    # runs the program one device would, so results do not depend on the device count. Slots beyond the
-    # worlds idle from the start.
+    # Every device of this process (sharding.world_mesh) runs its share of the slots. A world's result
+    # does not depend on the batch's size or on its neighbours, so it does not depend on the device
+    # count either. Slots beyond the worlds idle from the start.
     mesh = world_mesh()
     # At least MIN_SLOTS: XLA compiles a batch of one differently (its size-1 axis folded away), which can
     # move a result by a float32 ulp; every batch of two or more gives the same bits.
-    size = mesh.size * max(MIN_SLOTS, min(chunk, len(specs)) if slots is None else slots)
+    per_device = slots_per_device(len(specs), chunk, mesh.size) if slots is None else max(MIN_SLOTS, slots)
+    size = mesh.size * per_device
     keys = shard_batch(np.broadcast_to(jax.random.PRNGKey(0), (size, 2)), mesh)  # simulate's default key
     gains = replicate(gains, mesh)
 
@@ -292,7 +304,8 @@ def _evaluate(
     """``evaluate`` once the worlds are sorted by setting and the shortest-path workers exist."""
     # Over several processes (sharding.initialize) each runs its own share of the worlds; all then gather.
     owned = set(process_share(len(entries)))
-    slots = {key: min(chunk, len(idx)) for key, idx in settings.items()}  # per device, as in one process
+    # Per device, over every device of the run: each process then runs the same program.
+    slots = {key: slots_per_device(len(idx), chunk, jax.device_count()) for key, idx in settings.items()}
     settings = {key: [i for i in idx if i in owned] for key, idx in settings.items()}
     futures = {}
     if pool is not None:
