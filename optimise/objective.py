@@ -59,6 +59,7 @@ class SurrogateConfig:
     remat_step: bool = True  # rematerialise each step (reverse mode keeps its carry, not its intermediates)
     remat_chunk: bool = False  # also rematerialise each chunk (a carry per chunk, one more forward pass)
 
+
 #: What a rematerialised step keeps for reverse mode besides its carry: the turning-point search's
 #: decisions (a few integers per world), so that the backward pass recomputes neither the corners nor
 #: the search, which only feed those decisions.

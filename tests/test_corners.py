@@ -120,7 +120,7 @@ def test_default_capacity_holds_every_corner_of_clutter_scans():
         poses = jnp.asarray(np.column_stack([xy, rng.uniform(-np.pi, np.pi, len(xy))]), jnp.float32)
         world = to_world(spec)
         count = jax.jit(
-            jax.vmap(lambda p: extract_corners(raycast(p, world, roomy), roomy)[0].valid.sum())
+            jax.vmap(lambda p, world=world: extract_corners(raycast(p, world, roomy), roomy)[0].valid.sum())
         )(poses)
         most = max(most, int(np.max(count)))
     assert 48 < most <= CFG.max_corners  # more than the old capacity held, and within this one

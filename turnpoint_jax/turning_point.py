@@ -566,7 +566,7 @@ def _first_clear(
     gains: Gains,
     cfg: SimConfig,
 ) -> tuple[Array, Array, Array]:
-    """B2 and the body test (``cfg.body_clearance``) for the tries B1 accepted, in try order, until one clears.
+    """B2 and the body test (``cfg.body_clearance``) on the tries B1 accepted, in order, until one clears.
 
     The accepted tries are packed in order and taken ``CLEAR_SLOTS`` at a time; the loop ends once a path
     clears or every accepted try has failed (then there is no passage: a local minimum). The first
