@@ -590,8 +590,8 @@ def _first_clear(
     slots = jnp.arange(CLEAR_SLOTS)
 
     def one(b, s):
-        _, beam, side = path_test(pose, scan.points[b], b, s, corners, gains, cfg)
-        return beam, side, path_clear(pose, scan.points[beam], side, scan, gains, cfg)
+        point, beam, side = path_test(pose, scan.points[b], b, s, corners, gains, cfg)
+        return beam, side, path_clear(pose, point, side, scan, gains, cfg)
 
     def unfinished(carry):
         start, found, _, _ = carry
