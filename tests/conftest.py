@@ -5,6 +5,10 @@ objects, and the CLI tests start fresh processes that compile them again. With J
 is compiled once per test session and loaded afterwards; results are those of the same executable. The
 cache lives in a temporary folder made for this session and removed at its end, so no state is carried
 from one session to the next. A cache folder already set in the environment is left as it is.
+
+The suite runs on two pytest-xdist workers, a test file at a time (``addopts`` in pyproject.toml). The
+files that take longest are collected first, so that the two workers finish at about the same time
+instead of one running the slowest file alone at the end.
 """
 
 from __future__ import annotations
@@ -14,6 +18,25 @@ import shutil
 import tempfile
 
 _OWN_CACHE: list[str] = []
+
+# Test files by their running time on the 2-core development machine under two workers, longest first
+# (pytest --durations=0, summed per file); the others follow in their usual order. Only the order
+# changes, never which tests run.
+_LONGEST_FIRST = (
+    "test_optimise.py",
+    "test_rollout.py",
+    "test_notebooks.py",
+    "test_demo.py",
+    "test_sharding.py",
+    "test_determinism.py",
+    "test_bad_inputs.py",
+    "test_margins.py",
+    "test_cli.py",
+    "test_resume.py",
+    "test_compare.py",
+    "test_turning_point.py",
+    "test_evaluate.py",
+)
 
 
 def pytest_configure(config):
@@ -29,3 +52,8 @@ def pytest_configure(config):
 def pytest_unconfigure(config):
     for folder in _OWN_CACHE:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept within
