@@ -60,7 +60,12 @@ def test_report_layout(report):
 def test_figures_are_consistent(report):
     ray, step = report["raycast"], report["step"]
     assert ray["scans_per_s"] > 0 and step["world_steps_per_s"] > 0
-    # ray-segment tests are scans x beams x segments.
+    # Ray hits are scans x beams (each beam resolved to its nearest return or a miss); ray-segment tests
+    # are scans x beams x segments.
+    assert ray["ray_hits_per_s"] == pytest.approx(ray["scans_per_s"] * 181, rel=1e-3)
+    assert report["numpy"]["raycast"]["ray_hits_per_s"] == pytest.approx(
+        report["numpy"]["raycast"]["scans_per_s"] * 181, rel=1e-3
+    )
     assert ray["ray_segment_tests_per_s"] == pytest.approx(ray["scans_per_s"] * 181 * 64, rel=1e-3)
     assert step["step_over_raycast"] == pytest.approx(
         ray["scans_per_s"] / step["world_steps_per_s"], rel=0.02

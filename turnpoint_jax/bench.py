@@ -194,6 +194,7 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     report["raycast"] = {
         "seconds": t_scan,
         "scans_per_s": _round(scans),
+        "ray_hits_per_s": _round(scans * opts.beams, 0),
         "ray_segment_tests_per_s": _round(scans * opts.beams * segments, 0),
     }
 
@@ -385,6 +386,7 @@ def _numpy_figures(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions
         "steps": steps,
         "raycast": {
             "scans_per_s": _round(scans),
+            "ray_hits_per_s": _round(scans * opts.beams, 0),
             "ray_segment_tests_per_s": _round(scans * opts.beams * segments, 0),
         },
         "step": {"world_steps_per_s": _round(step_rate), "step_over_raycast": _round(scans / step_rate, 2)},
@@ -422,6 +424,13 @@ def format_report(report: dict[str, Any]) -> str:
         npy["raycast"]["scans_per_s"] if have_np else None,
         npy["jax_over_numpy"]["raycast"] if have_np else None,
         "scans/s",
+    )
+    row(
+        "raycast",
+        ray["ray_hits_per_s"],
+        npy["raycast"]["ray_hits_per_s"] if have_np else None,
+        None,
+        "ray hits/s (beams resolved)",
     )
     row(
         "raycast",
