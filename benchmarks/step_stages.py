@@ -5,8 +5,10 @@
 The bench's rooms (``turnpoint_jax.bench.box_worlds``, 64 segments, 181 beams) are driven ``--steps``
 steps from their start with the paper-dm gains (some robots turning, some in local minima), then each
 stage runs as its own ``jit(vmap(...))`` program on those states: the raycast, the corner extraction, the
-turning-point search, the whole plan, the clearance brake, the full step, and the full step with each
-planner margin off in turn (its cost is the difference) and with the paper settings. Times are the
+turning-point search, B1 alone (for ``max_segment_tries`` candidates: its loop runs over the corners, so
+which candidates it tests does not change its cost), the whole plan, the clearance brake, the full step,
+and the full step with each planner margin off in turn (its cost is the difference) and with the paper
+settings. It also prints the scans' valid corner counts, which set B1's work. Times are the
 process's CPU time (``time.process_time``), best of ``--repeats`` interleaved rounds: a figure that stays
 meaningful while other jobs share the cores, and that counts the work of every thread. Each is printed
 in milliseconds per batch and in raycasts (the stage over the raycast, measured in the same rounds).
@@ -21,12 +23,13 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from turnpoint_jax.bench import box_worlds
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.evaluate import init_states
 from turnpoint_jax.raycast import raycast
-from turnpoint_jax.turning_point import search
+from turnpoint_jax.turning_point import corner_distances, passages_too_narrow, search
 from turnpoint_jax.types import PAPER_SETTINGS, Gains, SimConfig
 from turnpoint_jax.world import pack_worlds
 
@@ -52,12 +55,19 @@ def stages(worlds: int, steps: int) -> dict:
     corners_of = batched(lambda sc: extract_corners(sc, cfg))
     corners, groups = corners_of(scans)
     search_of = batched(lambda s, w, sc, c, g: search(s.pose, w.goal, sc, c, g, s.memory, gains, cfg))
+    tries = jnp.zeros((worlds, cfg.max_segment_tries), jnp.int32)  # beam 0, passed on the left
+
+    def b1(s, sc, c, beams):
+        return passages_too_narrow(s.pose, sc.points[beams], beams, beams + 1, c, corner_distances(c), cfg)
+
+    b1_of = batched(b1)
     plan_of = batched(lambda s, w, sc: rollout.plan(s.pose, s.memory, sc, w, gains, cfg))
     brake_of = batched(lambda s, sc: rollout.braked_speed(s, s.v, s.w, sc, gains.Vmax, cfg))
     out = {
         "raycast": lambda: scan_of(states, batch),
         "corners": lambda: corners_of(scans),
         "search": lambda: search_of(states, batch, scans, corners, groups),
+        "B1": lambda: b1_of(states, scans, corners, tries),
         "plan": lambda: plan_of(states, batch, scans),
         "brake": lambda: brake_of(states, scans),
     }
@@ -68,6 +78,11 @@ def stages(worlds: int, steps: int) -> dict:
     for label, c in variants.items():
         step_of = batched(lambda s, w, c=c: rollout.step(s, w, gains, c)[0])
         out[label] = lambda f=step_of: f(states, batch)
+    count = np.asarray(corners.valid.sum(-1))
+    print(
+        f"valid corners per scan: mean {count.mean():.1f}, 99th percentile {np.percentile(count, 99):.0f}, "
+        f"at most {count.max()} of {cfg.max_corners}"
+    )
     return out
 
 
