@@ -58,7 +58,8 @@ def stages(worlds: int, steps: int) -> dict:
     tries = jnp.zeros((worlds, cfg.max_segment_tries), jnp.int32)  # beam 0, passed on the left
 
     def b1(s, sc, c, beams):
-        return passages_too_narrow(s.pose, sc.points[beams], beams, beams + 1, c, corner_distances(c), cfg)
+        sides = jnp.ones_like(beams)
+        return passages_too_narrow(s.pose, sc.points[beams], beams, sides, c, corner_distances(c), cfg)
 
     b1_of = batched(b1)
     plan_of = batched(lambda s, w, sc: rollout.plan(s.pose, s.memory, sc, w, gains, cfg))
