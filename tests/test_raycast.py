@@ -22,6 +22,8 @@ BOUNDS = (0.0, 0.0, 10.0, 8.0)
 
 
 def np_beam_angles(theta, num_beams=181, fov=PI):
+    if num_beams == 1:  # a single beam looks straight ahead
+        return np.array([theta])
     return theta + np.linspace(-fov / 2, fov / 2, num_beams)
 
 
@@ -270,6 +272,29 @@ def test_padding_invariance(random_scenes):
         # Those pads, made valid, really would block (so the check above is not vacuous).
         blocked = make_world(pad_segs, np.ones(17, bool), pad_circles, np.r_[circ_valid[:5], [True] * 3])
         assert float(jnp.max(_scan(p, blocked, CFG).ranges)) < 0.31
+
+
+@pytest.mark.parametrize("num_beams", [1, 5, 8, 13, 361])
+@pytest.mark.parametrize("num_segments", [4, 16, 17, 40])
+def test_any_beam_and_obstacle_count_matches_numpy(random_scenes, num_beams, num_segments):
+    # The scan pads the beams to whole vectors and unrolls the obstacles in groups; counts on either
+    # side of those widths must give the reference's ranges on every beam, the last ones included.
+    arrays, poses = random_scenes
+    segs, seg_valid, circles, circ_valid = arrays[5]
+    segs = np.concatenate([segs] * 3)[:num_segments]
+    seg_valid = np.concatenate([seg_valid] * 3)[:num_segments]
+    cfg = SimConfig(num_beams=num_beams)
+    world = make_world(segs, seg_valid, circles, circ_valid)
+    for pose in poses[5, :3]:
+        scan = _scan(jnp.asarray(pose, jnp.float32), world, cfg)
+        assert scan.ranges.shape == (num_beams,) and scan.points.shape == (num_beams, 2)
+        ref, ref_hit = np_raycast(pose, segs, seg_valid, circles, circ_valid, num_beams=num_beams)
+        margin = np_margins(pose, segs, seg_valid, circles, circ_valid, num_beams=num_beams)
+        sure = (margin > 1e-3) & (np.abs(ref - cfg.max_range) > 1e-3)
+        assert sure.mean() >= 0.8
+        np.testing.assert_array_equal(np.asarray(scan.hit)[sure], ref_hit[sure])
+        np.testing.assert_allclose(np.asarray(scan.ranges)[sure], ref[sure], atol=1e-4, rtol=2e-5)
+        np.testing.assert_allclose(np.asarray(scan.angles), np_beam_angles(pose[2], num_beams), atol=2e-6)
 
 
 def test_beam_geometry():

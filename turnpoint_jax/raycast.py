@@ -26,6 +26,7 @@ from turnpoint_jax.types import Scan, SimConfig, World
 _PARALLEL_EPS = 1e-12  # |d x e| below this: the beam is parallel to the segment and misses it
 _GRAZE_EPS = 1e-12  # floor of sqrt(b^2 - c) in a circle's slope (an exact graze has an infinite one)
 _BLOCK = 16  # obstacles tested in one fused kernel per loop iteration
+_LANES = 8  # float32 lanes of one vector in XLA:CPU's kernels (256 bits): beams are padded to these
 
 
 def beam_offsets(cfg: SimConfig) -> np.ndarray:
@@ -38,26 +39,19 @@ def beam_offsets(cfg: SimConfig) -> np.ndarray:
 def _running_min(hits: Callable[..., Array], params: Sequence[Array], init: Array) -> Array:
     """(K,) minimum of ``init`` and of ``hits(*p) -> (K,)`` over the obstacles.
 
-    ``params`` are (n,) arrays, one value per obstacle. The loop runs over blocks of ``_BLOCK``
-    obstacles (fewer: one block of them all), each block one fused kernel that updates the carried (K,)
-    minimum. Unrolling every obstacle into one kernel instead is no faster, compiles for longer, and
-    lets XLA copy that whole chain into each consumer of the ranges. The last block is padded with
-    copies of the last obstacle (a repeated obstacle does not change a minimum).
+    ``params`` are (n,) arrays, one value per obstacle. The loop runs over the obstacles with
+    ``_BLOCK`` of them unrolled into each iteration, so that each iteration is one fused kernel that
+    updates the carried (K,) minimum. Unrolling every obstacle into one kernel instead is no faster,
+    compiles for longer, and lets XLA copy that whole chain into each consumer of the ranges.
     """
     n = params[0].shape[0]
     if n == 0:
         return init
-    size = min(n, _BLOCK)
-    pad = -n % size
-    blocks = [jnp.concatenate([p, jnp.repeat(p[-1:], pad)]).reshape(-1, size) for p in params]
 
-    def block(i, t):
-        rows = [b[i] for b in blocks]
-        for j in range(size):
-            t = jnp.minimum(t, hits(*(r[j] for r in rows)))
-        return t
+    def one(i, t):
+        return jnp.minimum(t, hits(*(jax.lax.dynamic_index_in_dim(p, i, keepdims=False) for p in params)))
 
-    return jax.lax.fori_loop(0, blocks[0].shape[0], block, init)
+    return jax.lax.fori_loop(0, n, one, init, unroll=min(n, _BLOCK))
 
 
 def _segment_rows(ox: Array, oy: Array, segments: Array, valid: Array) -> tuple[Array, ...]:
@@ -192,13 +186,19 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
     Returns:
       The scan in the world frame. Beams with no return within ``max_range`` read ``max_range``.
     """
-    offsets = jnp.asarray(beam_offsets(cfg), pose.dtype)
+    k = cfg.num_beams
+    # The beams padded with copies of the last to whole vectors of _LANES, so that no kernel of the
+    # obstacle loop ends each scan with a scalar loop over the remainder; the copies are cut off after.
+    padded = beam_offsets(cfg)
+    padded = np.concatenate([padded, np.full(-k % _LANES, padded[-1])])
+    offsets = jnp.asarray(padded, pose.dtype)
     # Beam directions by rotating the fixed offsets: two trig calls per robot, not per beam.
     c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
     oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
-    dx, dy = c * oc - s * os_, s * oc + c * os_  # (K,)
+    dx, dy = c * oc - s * os_, s * oc + c * os_  # (K',)
     ox, oy = pose[0], pose[1]
     t = _nearest(ox, oy, dx, dy, world.segments, world.segment_valid, world.circles, world.circle_valid)
+    t, dx, dy, offsets = t[:k], dx[:k], dy[:k], offsets[:k]
     hit = t < cfg.max_range
     ranges = jnp.where(hit, t, cfg.max_range)
     if cfg.range_noise_std > 0.0:
