@@ -1,9 +1,10 @@
 """The laser scanner: exact ray/segment and ray/circle intersection (METHOD.md section 1).
 
 One scan is the closed-form intersection of every beam with every segment and circle followed by a
-masked min. The beams' running minimum is carried over the obstacles, a block of them at a time, so that
-each block is one fused elementwise kernel over the beams (and the batch, under vmap) with no
-(beams, obstacles) array in memory. Beam directions are kept as separate x and y rows: an interleaved
+masked min. The beams' running minimum is carried over the obstacles, 16 of them unrolled into each loop
+iteration, so that each iteration is one fused elementwise kernel over the beams (and the batch, under
+vmap) with no (beams, obstacles) array in memory. The beams are padded to whole vectors of 8 floats for
+that kernel and cut back after it. Beam directions are kept as separate x and y rows: an interleaved
 (K, 2) array would make that kernel read with a stride of two and lose its vectorisation.
 Ranges are differentiable in the pose and in the obstacles' coordinates, by their own derivative rule
 (``_nearest``, a ``jax.custom_jvp``): under differentiation a second pass finds each beam's nearest
