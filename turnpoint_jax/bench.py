@@ -1,7 +1,8 @@
 """``turnpoint bench``: throughput of the scanner, the step and the gradient, against plain numpy.
 
 Every figure is taken after compilation (a first call, timed apart as ``compile_s``) as the best of
-``repeats`` calls, each ended by ``block_until_ready``. The batch is split over this process's devices
+``repeats`` calls (the raycast's, a call of milliseconds: of ten times as many), each ended by
+``block_until_ready``. The batch is split over this process's devices
 (``turnpoint_jax.sharding``): one CPU, a GPU, or several host devices. The worlds are rooms of 10 m x 8 m
 with random 0.4 m boxes (``box_worlds``; 4 + 4 x boxes wall segments, 64 by default), every robot at the
 room's start pose.
@@ -188,7 +189,9 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     # Raycast alone, at every world's start pose.
     log(f"raycast: {n} worlds x {opts.beams} beams x {segments} segments")
     scan = jax.jit(jax.vmap(lambda p, w: raycast(p, w, cfg)))
-    first, t_scan, _ = best_of(lambda: scan(worlds.start, worlds), 3 * opts.repeats)
+    # One scan of the batch takes milliseconds, so its best is taken over more calls than the step's: a
+    # few calls of it are at the mercy of whatever else the machine does in those milliseconds.
+    first, t_scan, _ = best_of(lambda: scan(worlds.start, worlds), 10 * opts.repeats)
     report["compile_s"]["raycast"] = _round(first - t_scan, 2)
     scans = n / t_scan
     report["raycast"] = {
