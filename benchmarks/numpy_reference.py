@@ -1,9 +1,10 @@
 """A plain-numpy reading of the scanner and of one control step, vectorised over worlds (float64).
 
-It follows METHOD.md and the documented choices of the JAX modules (``raycast``, ``corners``,
-``turning_point``, ``velocity``, ``control``, ``robot``, ``rollout.step``) with numpy's own idioms:
-running extrema are ``np.maximum.accumulate``, argmins are ``np.argmin`` along an axis, and every loop is
-over a small static count (obstacles, split rounds, tries, corners) with the worlds as the vector axis.
+It follows the paper as docs/method-notes.md reads it and the documented choices of the JAX modules
+(``raycast``, ``corners``, ``turning_point``, ``velocity``, ``control``, ``robot``, ``rollout.step``) with
+numpy's own idioms: running extrema are ``np.maximum.accumulate``, argmins are ``np.argmin`` along an
+axis, and every loop is over a small static count (obstacles, split rounds, tries, corners) with the
+worlds as the vector axis.
 It serves two purposes: the speed baseline of ``turnpoint bench`` (run in the same process), and an
 independent check of the JAX step (``tests/test_numpy_reference.py``).
 
@@ -106,7 +107,7 @@ def _next_index(mask: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# The scanner (METHOD.md section 1).
+# The scanner (docs/method-notes.md, 'Sensor and scan').
 
 
 def beam_offsets(cfg: SimConfig) -> np.ndarray:
@@ -162,7 +163,7 @@ def raycast(pose: np.ndarray, world: dict[str, np.ndarray], cfg: SimConfig) -> d
 
 
 # ---------------------------------------------------------------------------------------------
-# Groups and corners (METHOD.md A1).
+# Groups and corners (the paper's Step A1).
 
 
 def find_groups(scan: dict[str, np.ndarray], cfg: SimConfig) -> dict[str, np.ndarray]:
@@ -234,7 +235,8 @@ def extract_corners(
 
 
 # ---------------------------------------------------------------------------------------------
-# The turning-point search (METHOD.md sections 2-3, 9.2-9.3).
+# The turning-point search (the paper's sections 2-3; docs/method-notes.md, 'Straight motion' and
+# 'Turning point (A2-B2)').
 
 
 def _quantise(length: np.ndarray) -> np.ndarray:
@@ -411,7 +413,7 @@ def search(pose, goal, scan, corners, groups, memory, gains, cfg) -> dict[str, n
 
 
 # ---------------------------------------------------------------------------------------------
-# Velocity field, controller, robot (METHOD.md sections 4-6).
+# Velocity field, controller, robot (the paper's sections 4-5; docs/method-notes.md, 'Robot').
 
 
 def _field(K: float, a: float, d: np.ndarray) -> np.ndarray:

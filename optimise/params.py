@@ -5,7 +5,7 @@ Each tuned gain g with bounds [lo, hi] (0 < lo < hi) is written as
     g = exp(log lo + sigmoid(raw) * (log hi - log lo))
 
 so every value of ``raw`` (any real, including +-1e30) gives a gain in [lo, hi], always > 0: the Lyapunov
-argument of the controller (METHOD.md section 5) needs k1..k4 > 0, and every velocity-field coefficient
+argument of the controller (the paper's Eqs. 4-7) needs k1..k4 > 0, and every velocity-field coefficient
 keeps the sign and range its role needs (the table of bounds, with reasons, is in ``optimise/README.md``).
 Working in log space makes one raw unit a relative change, so gains of very different sizes (k2 ~ 30,
 k3 ~ 1) take steps of the same size.

@@ -1,4 +1,4 @@
-"""Tracking controller (METHOD.md section 5, Eqs. 2-7; saturation per 8.5).
+"""Tracking controller (the paper's section 4, Eqs. 2-7; saturation per docs/method-notes.md, table row 6).
 
 Known values are computed by hand; the Lyapunov checks compare autodiff of ``lyapunov`` along
 ``error_dynamics`` with ``lyapunov_derivative`` and with a plain-numpy float64 reading of Eq. 7.
@@ -22,7 +22,7 @@ PI = math.pi
 E_HALF_PI = math.exp(PI / 2.0)  # 4.810477...
 
 # --------------------------------------------------------------------------------------------------
-# Plain-numpy float64 readings of METHOD.md section 5 (written from the text, not from control.py).
+# Plain-numpy float64 readings of the paper's section 4 (written from the text, not from control.py).
 
 
 def np_wrap(a):
@@ -421,7 +421,8 @@ def test_closed_loop_integration_can_detect_a_wrong_law():
 
 
 # --------------------------------------------------------------------------------------------------
-# Saturation (METHOD.md 8.5): the Lyapunov result is for the unsaturated law; report what limits do.
+# Saturation (docs/method-notes.md, table row 6): the Lyapunov result is for the unsaturated law;
+# report what limits do.
 
 
 def _accel_limited_trace(e0, ref, gains, cfg, v_max, substeps=20):

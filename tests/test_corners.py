@@ -97,10 +97,10 @@ def test_split_threshold_controls_the_fit():
     ("far_x", "groups_expected"), [(3.2, 1), (6.0, 5)], ids=["wall-close-behind", "wall-far"]
 )
 def test_gap_is_a_free_segment_only_where_the_range_jumps(far_x, groups_expected):
-    # A 0.4 m gap in a wall at x = 3 with another wall behind it (METHOD.md 8.4): 0.2 m behind, the
-    # returns through the gap are closer than the break distance to the wall's ends and the scan stays
-    # one group; 3 m behind, they form their own group between two range jumps, and the far wall seen
-    # beside the near one (out to the 8 m range) makes two more.
+    # A 0.4 m gap in a wall at x = 3 with another wall behind it (docs/method-notes.md, table row 4):
+    # 0.2 m behind, the returns through the gap are closer than the break distance to the wall's ends
+    # and the scan stays one group; 3 m behind, they form their own group between two range jumps, and
+    # the far wall seen beside the near one (out to the 8 m range) makes two more.
     walls = [[(3.0, -2.0), (3.0, -0.2)], [(3.0, 0.2), (3.0, 2.0)], [(far_x, -9.0), (far_x, 9.0)]]
     _, _, groups = scan_of(walls=walls)
     assert int(np.sum(groups.start)) == groups_expected

@@ -194,7 +194,7 @@ def test_record_step_view_refuses_a_step_outside_the_rollout(rollout_data, gains
 
 
 def numpy_field(p, start, goal, tp, g: Gains) -> float:
-    """Eqs. 8-9 combined as METHOD.md section 6 writes them, in plain numpy."""
+    """Eqs. 8-9 combined as docs/method-notes.md (table row 1) writes them, in plain numpy."""
 
     def s(K, a, d):
         return 2.0 / (1.0 + K * np.exp(-a * d))

@@ -1,5 +1,5 @@
-"""Planner margins (METHOD.md 9.3, docs/margins.md): each changes the search on a scene built to show it,
-and its paper value reproduces the method's own failure there.
+"""Planner margins (docs/method-notes.md, table row 7; docs/margins.md): each changes the search on a
+scene built to show it, and its paper value reproduces the method's own failure there.
 
 Scenes follow tests/test_turning_point.py: the robot at the origin facing +x, 181 beams at whole degrees
 from -90 to +90. A wall at x = 3 between y = a and y = b returns its lowest point on the first
@@ -282,7 +282,8 @@ def test_paper_search_passes_a_near_arm_end_on_its_far_side():
     assert int(tp.mode) == MODE_TURNING
     np.testing.assert_allclose(tp.point, ARM_END, atol=1e-4)
     # Side -1: keep T on the robot's right, i.e. cross in front of T, which lies on the robot's left, and
-    # enter the U: the flip that makes the robot turn back into the arm it was rounding (METHOD.md 9.3).
+    # enter the U: the flip that makes the robot turn back into the arm it was rounding (docs/margins.md,
+    # `side_guard`).
     assert int(tp.side) == -1
     assert ARM_END[1] > 0.0  # on the robot's left (heading +x)
 

@@ -244,7 +244,7 @@ def test_surrogate_gradient_matches_directional_differences_in_float32():
 
 
 def assert_lyapunov(gains: Gains) -> None:
-    """k1..k4 > 0 and dV/dt <= 0 over random error states, in plain numpy (METHOD.md section 5)."""
+    """k1..k4 > 0 and dV/dt <= 0 over random error states, in plain numpy (the paper's Eqs. 4-7)."""
     k1, k2, k3, k4 = (float(getattr(gains, k)) for k in ("k1", "k2", "k3", "k4"))
     assert min(k1, k2, k3, k4) > 0.0
     rng = np.random.default_rng(3)

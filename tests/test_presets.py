@@ -30,7 +30,8 @@ from turnpoint_jax.presets import (
 )
 from turnpoint_jax.types import PAPER_SETTINGS, Gains, SimConfig
 
-# Table 1 (METHOD.md 7) and its two unit readings of k2 [1/length^2], k3 and k4 [1/length].
+# Table 1 (docs/method-notes.md, table row 5) and its two unit readings of k2 [1/length^2], k3 and k4
+# [1/length].
 TABLE_1 = {
     "k1": 1.0,
     "k2": 0.3,

@@ -1,4 +1,5 @@
-"""The laser scanner (METHOD.md section 1) against a plain-numpy float64 ray caster written here."""
+"""The laser scanner (docs/method-notes.md, 'Sensor and scan') against a plain-numpy float64 ray caster
+written here."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Robot: exact unicycle motion, actuator limits, disc clearance (METHOD.md sections 1, 8.5)."""
+"""Robot: exact unicycle motion, actuator limits, disc clearance (docs/method-notes.md, 'Robot' and
+table row 6)."""
 
 from __future__ import annotations
 

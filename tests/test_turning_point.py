@@ -68,7 +68,8 @@ def test_free_corridor_is_straight_motion_to_the_goal():
 
 
 def test_corridor_counts_only_with_the_goal_in_view():
-    # Goal straight behind the robot, nothing between: the corridor is not trusted (METHOD.md 9.2).
+    # Goal straight behind the robot, nothing between: the corridor is not trusted (docs/method-notes.md,
+    # 'Straight motion').
     pose = jnp.zeros(3)
     spec = world_from_dict(
         {
@@ -184,7 +185,7 @@ def test_b1_point_to_point_and_point_to_segment():
     assert not bool(
         passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)
     )
-    # A corner beyond |p_c p_tt| + one diameter is ignored (METHOD.md 9.2).
+    # A corner beyond |p_c p_tt| + one diameter is ignored (docs/method-notes.md, 'Turning point', B1).
     c = hand_corners([(4.0, 0.0), (4.6, 0.3)])
     assert not bool(
         passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)

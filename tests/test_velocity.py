@@ -1,4 +1,5 @@
-"""Next heading velocity (METHOD.md section 6, Eqs. 8-9, re-centred as 8.1 reads them)."""
+"""Next heading velocity (the paper's section 5, Eqs. 8-9, re-centred as docs/method-notes.md, table
+row 1, reads them)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ INF = math.inf
 P = PAPER_GAINS  # Vmax = 0.33, Ki = 0.538, Ka = 7.97, Kg = 0.7, Kd = 7.97, Ktp = 1, Kdc = 9.21, RD = 0.4
 
 
-# Plain-numpy float64 reading of section 6 (from METHOD.md, not from velocity.py).
+# Plain-numpy float64 reading of Eqs. 8-9 (from the paper and docs/method-notes.md, not from velocity.py).
 def np_s(K, a, d):
     with np.errstate(over="ignore"):
         return 2.0 / (1.0 + K * np.exp(-a * np.asarray(d, np.float64)))
@@ -59,7 +60,7 @@ def test_next_linear_velocity_known_values(d_ci, d_cg, d_ct, expected):
 
 
 def test_vo_is_095_vmax_on_the_drc():
-    # METHOD.md section 6: with the paper's gains v_o = 0.95 Vmax at d_ct = R_D.
+    # docs/method-notes.md, 'Via pose and velocities': with the paper's gains v_o = 0.95 Vmax at d_ct = R_D.
     ratio = float(v_nv(100.0, 100.0, P["RD"])) / VMAX
     assert abs(ratio - 0.951) < 1e-3
     assert round(ratio, 2) == 0.95

@@ -1,4 +1,4 @@
-"""Planners compared on the same worlds: the paper's Tables 3-4 (METHOD.md section 7), on any suite.
+"""Planners compared on the same worlds: the paper's Tables 3-4 (its section 6), on any suite.
 
 Every planner runs through ``turnpoint_jax.evaluate.evaluate`` with the same robot, limits, scanner,
 horizon and worlds; only ``SimConfig.planner`` and the planner's parameters differ. The true shortest

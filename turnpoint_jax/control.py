@@ -1,4 +1,4 @@
-"""Tracking controller of the next via pose (METHOD.md section 5, the paper's Eqs. 2-7).
+"""Tracking controller of the next via pose (the paper's section 4, Eqs. 2-7).
 
 All functions broadcast over leading axes: ``e`` is (..., 3) and each gain is a scalar or (...) array.
 """
@@ -34,7 +34,7 @@ def tracking_error(pose: Array, via_pose: Array) -> Array:
 
 
 def heading_gain(e3: Array, gains: Gains) -> Array:
-    """k3 exp(|e3|) + k4, the factor of sin(e3) in Eq. 4 (METHOD.md 8.2)."""
+    """k3 exp(|e3|) + k4, the factor of sin(e3) in Eq. 4 (docs/method-notes.md, table row 2)."""
     return gains.k3 * safe_exp(jnp.abs(e3), _EXP_CLIP) + gains.k4
 
 
@@ -57,7 +57,7 @@ def control_law(e: Array, v_nv: Array, w_nv: Array, gains: Gains) -> tuple[Array
 
 
 def error_dynamics(e: Array, v: Array, w: Array, v_nv: Array, w_nv: Array) -> Array:
-    """Open-loop error dynamics of the unicycle (METHOD.md section 5): de/dt, (..., 3)."""
+    """Open-loop error dynamics of the unicycle (the paper's Eq. 3): de/dt, (..., 3)."""
     e1, e2, e3 = e[..., 0], e[..., 1], e[..., 2]
     de1 = w * e2 - v + v_nv * jnp.cos(e3)
     de2 = -w * e1 + v_nv * jnp.sin(e3)

@@ -1,4 +1,5 @@
-"""Groups of the scanning line and their corner points (METHOD.md A1).
+"""Groups of the scanning line and their corner points (the paper's Step A1; docs/method-notes.md,
+'Groups, free segments, corners (A1)').
 
 Consecutive returns closer than ``break_distance`` form a group. Corners come from the iterative end-point
 fit, written as a fixed number of rounds: in each round every piece of every group (the run of points

@@ -41,7 +41,7 @@ from turnpoint_jax.results import (
 )
 from turnpoint_jax.types import Gains, SimConfig
 
-#: The paper's four experiments (METHOD.md section 7), shipped in ``worlds/paper``.
+#: The paper's four experiments (its section 6, Tables 3-4), shipped in ``worlds/paper``.
 PAPER_SUITE = "builtin:paper"
 #: The generated suite: (generator, seed); ``--worlds N`` splits N over them, the first ones taking the rest.
 #: Seeds differ from every suite the shipped gains were tuned or validated on.

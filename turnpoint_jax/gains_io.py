@@ -1,6 +1,6 @@
 """Gains on the command line: named presets and JSON gains files (load, validate, save).
 
-A gains file is one JSON object with exactly the fields of ``Gains`` (METHOD.md sections 5-7)::
+A gains file is one JSON object with exactly the fields of ``Gains`` (the paper's Eqs. 4, 8-9 and Table 1)::
 
     {"k1": 1.0, "k2": 3000.0, "k3": 10.0, "k4": 40.0, "Vmax": 0.33, "Ki": 0.538, "Ka": 7.97,
      "Kg": 0.7, "Kd": 7.97, "Ktp": 1.0, "Kdc": 9.21, "RD": 0.4}
@@ -28,7 +28,8 @@ import numpy as np
 from turnpoint_jax.files import InputError, atomic_write_text, read_json_file
 from turnpoint_jax.types import Gains
 
-#: Preset names and the gains they stand for (METHOD.md 9.1 explains the three readings of Table 1).
+#: Preset names and the gains they stand for (docs/method-notes.md, table row 5, explains the three
+#: readings of Table 1).
 PRESETS: dict[str, Callable[[], Gains]] = {
     "paper": Gains.paper,
     "paper-dm": Gains.paper_dm,

@@ -458,7 +458,8 @@ def _free_segments(points: np.ndarray, start: np.ndarray, end: np.ndarray, edges
 
     A group's first point (not on the first beam) closes the gap on its right, opened by the previous
     group's last point or by the right edge beam at maximum range; the last group's last point (not on
-    the last beam) opens a gap closed by the left edge beam (METHOD.md A1-A2 and 8.4).
+    the last beam) opens a gap closed by the left edge beam (the paper's Steps A1-A2; docs/method-notes.md,
+    table row 4).
     """
     k = len(points)
     starts, ends = np.flatnonzero(start), np.flatnonzero(end)
@@ -654,7 +655,7 @@ def plot_step(ax: Axes, view: StepView, gains: Gains, cfg: SimConfig, *, legend:
 
 
 # ---------------------------------------------------------------------------------------------
-# Velocity fields (METHOD.md section 6, the paper's Figs. 10b, 11b and 12).
+# Velocity fields (the paper's section 5, Figs. 10b, 11b and 12).
 
 FIELD_TITLES = {
     "arrival": "Eq. 8: slow start and arrival",
@@ -1110,7 +1111,7 @@ def learning_curve_figure(
     return fig
 
 
-#: Tables 3-4 of the paper (METHOD.md section 7): path length [m] and time [s] per experiment and method.
+#: Tables 3-4 of the paper (its section 6): path length [m] and time [s] per experiment and method.
 PAPER_TABLES: dict[str, dict[str, tuple[float, float]]] = {
     "paper_1a": {"paper: this method": (8.0, 25.5), "paper: CVM": (8.5, 27.0), "paper: VFH": (8.2, 27.3)},
     "paper_1b": {"paper: this method": (7.5, 23.4), "paper: CVM": (8.1, 25.0), "paper: VFH": (7.9, 25.4)},

@@ -1,4 +1,4 @@
-"""The laser scanner: exact ray/segment and ray/circle intersection (METHOD.md section 1).
+"""The laser scanner: exact ray/segment and ray/circle intersection (docs/method-notes.md, 'Sensor and scan').
 
 One scan is the closed-form intersection of every beam with every segment and circle followed by a
 masked min. The beams' running minimum is carried over the obstacles, 16 of them unrolled into each loop

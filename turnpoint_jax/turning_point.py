@@ -1,4 +1,4 @@
-"""The turning-point search (METHOD.md sections 2-4) as masked, fixed-iteration steps.
+"""The turning-point search (the paper's sections 2-3 and 4.1) as masked, fixed-iteration steps.
 
 Candidates are the end points of free segments, one slot per beam and flank:
 * a group's first point (a gap on its right, lower beam indices) is passed with the point on the robot's
@@ -91,7 +91,7 @@ def passage_width(gains: Gains, cfg: SimConfig) -> Array | float:
 
     As printed (``cfg.passage_margin`` None) the robot's diameter. With a margin m: R_D + radius + m, since
     the DRC path keeps R_D from the flank it turns around and the robot's body then reaches R_D + radius
-    towards the other flank (METHOD.md 9.3). Never below the diameter.
+    towards the other flank (docs/margins.md, `passage_margin`). Never below the diameter.
     """
     diameter = 2.0 * cfg.radius
     if cfg.passage_margin is None:
@@ -105,7 +105,8 @@ def heading_side_ok(pose: Array, points: Array, sides: Array, gains: Gains, cfg:
     A candidate nearer to the robot than R_D + ``cfg.side_guard`` must lie on its passing side of the
     robot's heading line: on the left for side +1, on the right for side -1. Near an arm end of a U seen
     end-on, the inside of the U appears as a free segment beside the arm end, and passing the same point
-    on its other side would make the robot turn back into the arm it is rounding (METHOD.md 9.3).
+    on its other side would make the robot turn back into the arm it is rounding (docs/margins.md,
+    `side_guard`).
 
     Args:
       pose: (3,) [m, m, rad] robot pose.
@@ -128,7 +129,8 @@ def _heading_side(pose: Array, rel: Array) -> Array:
 
 
 def free_segment_candidates(scan: Scan, groups: Groups, cfg: SimConfig) -> Candidates:
-    """Both flanking points of every free segment of the scanning line (METHOD.md A1, 8.4).
+    """Both flanking points of every free segment of the scanning line (the paper's Step A1;
+    docs/method-notes.md, table row 4).
 
     The scan points are read as x and y rows, and each half of the slots (starts, ends) is built on its
     own (K,) rows: no (2K, 2) array of points is formed.
@@ -441,7 +443,7 @@ def search(
     gains: Gains,
     cfg: SimConfig,
 ) -> TurningPoint:
-    """One turning-point decision for one robot (METHOD.md sections 2-3).
+    """One turning-point decision for one robot (the paper's sections 2-3).
 
     Every decision of the search is piecewise constant in the scan: the turning point is always a scan
     point (a corner, an end point of a free segment or of the scan) or the goal. So the decisions are made

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-# Modes of the turning-point search (METHOD.md sections 2-3).
+# Modes of the turning-point search (the paper's sections 2-3).
 MODE_STRAIGHT = 0  # corridor to the goal is free: p_nv = p_g
 MODE_TURNING = 1  # a turning point was found through a free segment
 MODE_LOCAL_MINIMUM = 2  # no passage: end point of the scan, remembered side
@@ -38,7 +38,7 @@ class World(NamedTuple):
 
 
 class Gains(NamedTuple):
-    """Controller gains (Eq. 4) and velocity-field coefficients (Eqs. 8-9), as METHOD.md names them.
+    """Controller gains (Eq. 4) and velocity-field coefficients (Eqs. 8-9), as the paper's Table 1 names them.
 
     Every field is a scalar array (or a batch of them when gains are vmapped).
     """
@@ -65,17 +65,19 @@ class Gains(NamedTuple):
 
     @classmethod
     def paper(cls) -> Gains:
-        """Table 1 of the paper as printed, read in SI units (METHOD.md section 7)."""
+        """Table 1 of the paper as printed, read in SI units (docs/method-notes.md, table row 5)."""
         return cls.from_dict(PAPER_GAINS)
 
     @classmethod
     def paper_dm(cls) -> Gains:
-        """Table 1 with the controller's lengths read in decimetres, converted to SI (METHOD.md 9.1)."""
+        """Table 1 with the controller's lengths read in decimetres, converted to SI
+        (docs/method-notes.md, table row 5)."""
         return cls.from_dict({**PAPER_GAINS, "k2": 30.0, "k3": 1.0, "k4": 4.0})
 
     @classmethod
     def paper_cm(cls) -> Gains:
-        """Table 1 with the controller's lengths read in centimetres, converted to SI (METHOD.md 9.1)."""
+        """Table 1 with the controller's lengths read in centimetres, converted to SI
+        (docs/method-notes.md, table row 5)."""
         return cls.from_dict({**PAPER_GAINS, "k2": 3000.0, "k3": 10.0, "k4": 40.0})
 
 
@@ -109,7 +111,7 @@ class SimConfig:
     A new value compiles a new program; the gains, worlds and PRNG keys are traced and never do.
     """
 
-    # Laser scanner (SICK LMS 200 like, METHOD.md section 1).
+    # Laser scanner (SICK LMS 200 like, the paper's section 6; docs/method-notes.md, 'Sensor and scan').
     num_beams: int = 181  # beams over the field of view, first beam on the robot's right
     fov: float = math.pi  # [rad] field of view, centred on the heading
     max_range: float = 8.0  # [m] a beam with no return reads this
@@ -122,16 +124,17 @@ class SimConfig:
     v_min: float = 0.0  # [m/s] lowest linear speed (0: no reversing; the laser sees only ahead)
     dt: float = 0.05  # [s] control period (20 Hz)
     max_time: float = 90.0  # [s] horizon of a rollout
-    # Scan segmentation and corner extraction (METHOD.md A1, 8.4, 9.2).
+    # Scan segmentation and corner extraction (the paper's Step A1; docs/method-notes.md, 'Groups, free
+    # segments, corners (A1)').
     break_distance: float = 0.5  # [m] consecutive returns farther apart start a new group
     split_threshold: float = 0.05  # [m] iterative end-point fit splits while a point is this far off
     split_iterations: int = 4  # rounds of splitting: up to 15 splits per group
     max_corners: int = 96  # capacity of the corner list of one scan (a clutter scan reaches 88)
-    # Turning-point search (METHOD.md A2-B2).
+    # Turning-point search (the paper's Steps A2-B2).
     max_segment_tries: int = 12  # free segments tried by A2-B1 before declaring a local minimum
     path_test_iterations: int = 6  # B2 corner replacements at most
-    # Planner margins (METHOD.md 9.3, docs/margins.md): the defaults are measured; the values in
-    # PAPER_SETTINGS (None / 0.0) turn each off, the method as printed (SimConfig.paper_settings()).
+    # Planner margins (docs/method-notes.md, table row 7; docs/margins.md): the defaults are measured; the
+    # values in PAPER_SETTINGS (None / 0.0) turn each off, the method as printed (SimConfig.paper_settings()).
     passage_margin: float | None = 0.1  # [m] A3/B1 need R_D + radius + this (None: the diameter)
     corridor_margin: float = 0.05  # [m] straight corridor half-width: radius + this
     side_guard: float | None = 0.25  # [m] candidates within R_D + this must lie on their side of the heading
@@ -173,7 +176,8 @@ class SimConfig:
         return {name: getattr(self, name) for name in PAPER_SETTINGS}
 
 
-#: The planner margins (METHOD.md 9.3, docs/margins.md) with the values that turn them off.
+#: The planner margins (docs/method-notes.md, table row 7; docs/margins.md) with the values that turn
+#: them off.
 PAPER_SETTINGS: dict[str, float | None] = {
     "passage_margin": None,
     "corridor_margin": 0.0,

@@ -1,4 +1,4 @@
-"""Next heading velocity (METHOD.md section 6, the paper's Eqs. 8-9)."""
+"""Next heading velocity (the paper's section 5, Eqs. 8-9)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def sigmoid_field(K: Array, a: Array, d: Array) -> Array:
 
 
 def next_linear_velocity(d_ci: Array, d_cg: Array, d_ct: Array, gains: Gains) -> Array:
-    """v_nv = max(0, v_n + v_o - Vmax), Eqs. 8-9 re-centred as METHOD.md 8.1 reads them.
+    """v_nv = max(0, v_n + v_o - Vmax), Eqs. 8-9 re-centred as docs/method-notes.md (table row 1) reads them.
 
     Args:
       d_ci: (...) [m] distance from the robot to its start p_i.

@@ -1,8 +1,9 @@
 """Named gains presets: the readings of Table 1 built in, and packaged JSON files with their provenance.
 
 The built-in presets (``paper``, ``paper-dm``, ``paper-cm``; ``turnpoint_jax.gains_io.PRESETS``) are
-Table 1 of the paper under three unit readings (METHOD.md 9.1). Any other preset is a file ``NAME.json``
-in this folder (``default``, once this project's tuner has produced it), one JSON object::
+Table 1 of the paper under three unit readings (docs/method-notes.md, table row 5). Any other preset is a
+file ``NAME.json`` in this folder (``default``, once this project's tuner has produced it), one JSON
+object::
 
     {"description": "one line for 'turnpoint gains'",
      "gains": {"k1": ..., "k2": ..., ...},            # every field of Gains, as in a gains file
@@ -60,7 +61,7 @@ PROVENANCE_KEYS: dict[str, type] = {
 
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 
-#: Where the built-in presets come from (METHOD.md sections 7 and 9.1).
+#: Where the built-in presets come from (the paper's Table 1; docs/method-notes.md, table row 5).
 BUILTIN_PROVENANCE: dict[str, dict[str, Any]] = {
     "paper": {
         "source": "Table 1 of Hong & Park (2011), every value read in SI units",
