@@ -22,7 +22,11 @@ the wall time). Seven runs of the command (``--variants`` on one of them):
 | the project's hit test in the bare loop (``PLAIN``) | 9.26 - 11.20 | 366,000 - 442,000 | 4.2 - 5.1 |
 
 project / bare: 0.45 - 0.54 (wall and CPU time alike); project / ``PLAIN``: 0.76 - 0.88. The 375,000
-scans/s quoted for a bare kernel here matches the ``PLAIN`` kind, not the fastest one. Figures vary by up
+scans/s quoted for a bare kernel here matches the ``PLAIN`` kind, not the fastest one. Those rows are of
+the project's raycast before its beams were padded to 184 and its loop unrolled over the obstacle rows
+(docs/performance.md, "The raycast on whole vectors"); in five runs since, while the machine's load
+varied (bare_ranges 505,000 - 734,000 scans/s), project / bare was 0.52 - 0.56 and project / ``PLAIN``
+0.97 - 1.05. Figures vary by up
 to 20% from run to run (one batch takes 6 ms); ratios within one run are the ones to compare.
 
 The variants (``--variants``; same process, best of 15 interleaved rounds, wall time over the fastest's;

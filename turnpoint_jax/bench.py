@@ -61,6 +61,9 @@ class BenchOptions:
     seed: int = 0
 
 
+#: The raycast's timed calls per ``repeats`` (one scan of the batch takes milliseconds).
+RAYCAST_REPEATS = 10
+
 #: Sections of the report that ``--skip`` may leave out (the raycast and the step always run).
 SECTIONS = ("early-exit", "gradient", "numpy", "planners")
 
@@ -179,6 +182,7 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
             "segments": segments,
             "circles": int(host_worlds.circles.shape[1]),
             "repeats": opts.repeats,
+            "raycast_repeats": RAYCAST_REPEATS * opts.repeats,
             "padded_batch": int(worlds.start.shape[0]),
         },
         "devices": device_summary(),
@@ -191,7 +195,7 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     scan = jax.jit(jax.vmap(lambda p, w: raycast(p, w, cfg)))
     # One scan of the batch takes milliseconds, so its best is taken over more calls than the step's: a
     # few calls of it are at the mercy of whatever else the machine does in those milliseconds.
-    first, t_scan, _ = best_of(lambda: scan(worlds.start, worlds), 10 * opts.repeats)
+    first, t_scan, _ = best_of(lambda: scan(worlds.start, worlds), RAYCAST_REPEATS * opts.repeats)
     report["compile_s"]["raycast"] = _round(first - t_scan, 2)
     scans = n / t_scan
     report["raycast"] = {
@@ -407,7 +411,7 @@ def format_report(report: dict[str, Any]) -> str:
         f"devices: {d['count']} x {d['kind']} ({d['description']}), {report['machine']['cpu_count']} CPUs, "
         f"{report['machine']['platform']}",
         f"batch: {s['worlds']} worlds, {s['beams']} beams, {s['segments']} segments, {s['steps']} steps "
-        f"(best of {s['repeats']}, after compilation)",
+        f"(best of {s['repeats']}, the raycast of {s['raycast_repeats']}, after compilation)",
         "",
         f"{'':28s}{'JAX':>16s}{'numpy':>16s}{'JAX / numpy':>14s}",
     ]
