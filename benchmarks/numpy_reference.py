@@ -338,14 +338,16 @@ def search(pose, goal, scan, corners, groups, memory, gains, cfg) -> dict[str, n
     hit, pts = scan["hit"], scan["points"]
     b, k = hit.shape
     idx = np.arange(k)
-    # Straight motion (section 2, 9.2): the goal in view and the corridor to it free.
+    # Straight motion (the paper's section 2; docs/method-notes.md, 'Straight motion'): the goal in view
+    # and the corridor to it free.
     bearing = _wrap(_atan2(goal[:, 1] - pose[:, 1], goal[:, 0] - pose[:, 0]) - pose[:, 2])
     in_view = np.abs(bearing) <= cfg.fov / 2.0
     dist = _point_segment(pts, pose[:, None, :2], goal[:, None, :])
     blocked = np.any(hit & (dist < cfg.radius + cfg.corridor_margin), axis=1)
     straight = (in_view & ~blocked) | ~hit.any(axis=1)
 
-    # Candidates: both flanks of every free segment (A1, 8.4); K group starts then K group ends.
+    # Candidates: both flanks of every free segment (Step A1; docs/method-notes.md, table row 4); K group
+    # starts then K group ends.
     def edge_point(beam):
         ang = scan["angles"][:, beam]
         d = np.stack([np.cos(ang), np.sin(ang)], axis=-1)

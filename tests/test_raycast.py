@@ -275,23 +275,64 @@ def test_padding_invariance(random_scenes):
         assert float(jnp.max(_scan(p, blocked, CFG).ranges)) < 0.31
 
 
+def count_scene(rng, num_segments, num_circles):
+    """(arrays, poses) with exactly these obstacle counts, every obstacle distinct and valid; the last
+    segment and the last circle stand where the first pose's beams see them (straight ahead, 45 degrees
+    to the left), so a scan that skipped the last obstacle of a loop would read those beams wrong."""
+    # The first pose, then obstacles kept 1.6 m clear of it (the walls are 3 m away or more).
+    first = np.array([*rng.uniform([3.0, 3.0], [7.0, 5.0]), rng.uniform(-PI, PI)], np.float32).astype(float)
+    segs = bounds_segments()[: max(0, min(4, num_segments - 1))]
+    while len(segs) < num_segments - 1:
+        c = rng.uniform([1, 1], [9, 7])
+        half = rng.uniform(0.15, 0.75) * np.array([math.cos(a := rng.uniform(0, PI)), math.sin(a)])
+        if np.linalg.norm(c - first[:2]) > 2.4:
+            segs.append((tuple(c - half), tuple(c + half)))
+    circles = []
+    while len(circles) < num_circles - 1:
+        c = rng.uniform([1, 1], [9, 7])
+        if np.linalg.norm(c - first[:2]) > 2.1:
+            circles.append((*c, rng.uniform(0.1, 0.4)))
+    o, h = first[:2], first[2]
+    ahead = np.array([math.cos(h), math.sin(h)])
+    left45 = np.array([math.cos(h + PI / 4), math.sin(h + PI / 4)])
+    across = np.array([-ahead[1], ahead[0]])
+    if num_segments:
+        segs.append((tuple(o + ahead - 0.3 * across), tuple(o + ahead + 0.3 * across)))
+    if num_circles:
+        circles.append((*(o + 1.2 * left45), 0.3))
+    segs = np.asarray(segs, np.float32).astype(np.float64).reshape(-1, 2, 2)
+    circles = np.asarray(circles, np.float32).astype(np.float64).reshape(-1, 3)
+    arrays = (segs, np.ones(num_segments, bool), circles, np.ones(num_circles, bool))
+    poses = [first] + [clear_pose(rng, *arrays) for _ in range(2)]
+    return arrays, np.stack(poses)
+
+
 @pytest.mark.parametrize("num_beams", [1, 5, 8, 13, 361])
-@pytest.mark.parametrize("num_segments", [4, 16, 17, 40])
-def test_any_beam_and_obstacle_count_matches_numpy(random_scenes, num_beams, num_segments):
-    # The scan pads the beams to whole vectors and unrolls the obstacles in groups; counts on either
-    # side of those widths must give the reference's ranges on every beam, the last ones included.
-    arrays, poses = random_scenes
-    segs, seg_valid, circles, circ_valid = arrays[5]
-    segs = np.concatenate([segs] * 3)[:num_segments]
-    seg_valid = np.concatenate([seg_valid] * 3)[:num_segments]
+@pytest.mark.parametrize(("num_segments", "num_circles"), [(0, 3), (4, 0), (16, 7), (17, 17), (40, 33)])
+def test_any_beam_and_obstacle_count_matches_numpy(num_beams, num_segments, num_circles):
+    # The scan pads the beams to whole vectors and unrolls the obstacles 16 to a loop iteration; counts on
+    # either side of those widths must give the reference's ranges on every beam, the last ones included.
+    rng = np.random.default_rng(1000 * num_beams + num_segments)
+    arrays, poses = count_scene(rng, num_segments, num_circles)
+    segs, seg_valid, circles, circ_valid = arrays
     cfg = SimConfig(num_beams=num_beams)
-    world = make_world(segs, seg_valid, circles, circ_valid)
-    for pose in poses[5, :3]:
+    world = make_world(*arrays)
+    # The last obstacles matter to the first pose's scan: leaving either out changes the reference.
+    ref0, _ = np_raycast(poses[0], *arrays, num_beams=num_beams)
+    if num_segments:
+        without = np_raycast(poses[0], segs[:-1], seg_valid[:-1], circles, circ_valid, num_beams=num_beams)
+        assert not np.allclose(without[0], ref0)
+    if num_circles and num_beams > 1:
+        without = np_raycast(poses[0], segs, seg_valid, circles[:-1], circ_valid[:-1], num_beams=num_beams)
+        assert not np.allclose(without[0], ref0)
+    for pose in poses:
         scan = _scan(jnp.asarray(pose, jnp.float32), world, cfg)
         assert scan.ranges.shape == (num_beams,) and scan.points.shape == (num_beams, 2)
-        ref, ref_hit = np_raycast(pose, segs, seg_valid, circles, circ_valid, num_beams=num_beams)
-        margin = np_margins(pose, segs, seg_valid, circles, circ_valid, num_beams=num_beams)
-        sure = (margin > 1e-3) & (np.abs(ref - cfg.max_range) > 1e-3)
+        ref, ref_hit = np_raycast(pose, *arrays, num_beams=num_beams)
+        true, _ = np_raycast(pose, *arrays, max_range=np.inf, num_beams=num_beams)
+        margin = np_margins(pose, *arrays, num_beams=num_beams)
+        # Beams that graze an obstacle, or whose return lies at max range, may flip in float32.
+        sure = (margin > 1e-3) & (np.abs(true - cfg.max_range) > 1e-3)
         assert sure.mean() >= 0.8
         np.testing.assert_array_equal(np.asarray(scan.hit)[sure], ref_hit[sure])
         np.testing.assert_allclose(np.asarray(scan.ranges)[sure], ref[sure], atol=1e-4, rtol=2e-5)

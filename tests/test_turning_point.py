@@ -185,7 +185,7 @@ def test_b1_point_to_point_and_point_to_segment():
     assert not bool(
         passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)
     )
-    # A corner beyond |p_c p_tt| + one diameter is ignored (docs/method-notes.md, 'Turning point', B1).
+    # A corner beyond |p_c p_tt| + one diameter is ignored (docs/method-notes.md, 'Turning point (A2-B2)', B1).
     c = hand_corners([(4.0, 0.0), (4.6, 0.3)])
     assert not bool(
         passage_too_narrow(pose, target, jnp.int32(0), jnp.int32(-1), c, corner_distances(c), CFG)

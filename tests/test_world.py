@@ -516,7 +516,7 @@ def _clearance(spec: WorldSpec, p) -> float:
     return float(np.min(np.concatenate([d, c, [np.inf]])))
 
 
-PAPER = {  # the paper's Figs. 14-15: start -> goal (cm)
+PAPER = {  # the paper's Figs. 14-15: start -> goal, bounds (m; the paper gives cm)
     "paper_1a": ((3.0, 7.0), (9.0, 4.0), (0.0, 0.0, 10.0, 8.0)),
     "paper_1b": ((3.0, 7.0), (9.0, 4.5), (0.0, 0.0, 10.0, 8.0)),
     "paper_2a": ((4.5, 7.6), (9.5, 9.0), (0.0, 0.0, 10.0, 10.0)),

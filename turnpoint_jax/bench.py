@@ -1,8 +1,8 @@
 """``turnpoint bench``: throughput of the scanner, the step and the gradient, against plain numpy.
 
 Every figure is taken after compilation (a first call, timed apart as ``compile_s``) as the best of
-``repeats`` calls (the raycast's, a call of milliseconds: of ten times as many), each ended by
-``block_until_ready``. The batch is split over this process's devices
+``repeats`` calls (the raycast's of ``RAYCAST_REPEATS`` x ``repeats``: one scan of the batch takes
+milliseconds), each ended by ``block_until_ready``. The batch is split over this process's devices
 (``turnpoint_jax.sharding``): one CPU, a GPU, or several host devices. The worlds are rooms of 10 m x 8 m
 with random 0.4 m boxes (``box_worlds``; 4 + 4 x boxes wall segments, 64 by default), every robot at the
 room's start pose.

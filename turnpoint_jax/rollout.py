@@ -58,7 +58,8 @@ class Plan(NamedTuple):
 
 
 def plan(pose: Array, memory: Array, scan: Scan, world: World, gains: Gains, cfg: SimConfig) -> Plan:
-    """Turning-point search, next via pose (section 4) and velocity field (section 6) for one scan."""
+    """Turning-point search, next via pose (the paper's section 4) and velocity field (section 5) for
+    one scan."""
     corners, groups = extract_corners(scan, cfg)
     tp = search(pose, world.goal, scan, corners, groups, memory, gains, cfg)
     straight = tp.mode == MODE_STRAIGHT

@@ -65,7 +65,8 @@ class Candidates(NamedTuple):
 
 
 def corridor_free(pose: Array, goal: Array, scan: Scan, cfg: SimConfig) -> Array:
-    """Straight-motion test: no scan point in the corridor to the goal, and the goal in view (9.2).
+    """Straight-motion test: no scan point in the corridor to the goal, and the goal in view
+    (docs/method-notes.md, 'Straight motion').
 
     The corridor's half-width is the robot's radius plus ``cfg.corridor_margin`` (0 as printed: as wide
     as the robot).
@@ -197,9 +198,10 @@ def passage_too_narrow(
     """B1 robot entrance test: smallest distance across the line p_c p_tt below the robot diameter.
 
     Corners on the two sides of the line (the candidate itself on its own side), nearer than
-    |p_c p_tt| plus a diameter (9.2), are compared point to point and point to the segment joining
-    two consecutive corners of one group on the other side. ``width`` [m] replaces the diameter as the
-    narrowest passage (``passage_width``); None: the diameter, as printed.
+    |p_c p_tt| plus a diameter (docs/method-notes.md, 'Turning point (A2-B2)'), are compared point to
+    point and point to the segment joining two consecutive corners of one group on the other side.
+    ``width`` [m] replaces the diameter as the narrowest passage (``passage_width``); None: the diameter,
+    as printed.
     """
     narrow = passages_too_narrow(
         pose, target[None], target_beam[None], side[None], corners, dists, cfg, width
@@ -311,8 +313,9 @@ def path_test(
 ) -> tuple[Array, Array, Array]:
     """B2: move the candidate to intruding corners until the tangent path clears every corner by R_D.
 
-    An intruder is a corner nearer to the robot than the candidate, ahead along the path (9.2), closer to
-    the straight path from the robot to the DRC tangent point than R_D. The candidate moves to the intruder
+    An intruder is a corner nearer to the robot than the candidate, ahead along the path
+    (docs/method-notes.md, 'Turning point (A2-B2)'), closer to the straight path from the robot to the
+    DRC tangent point than R_D. The candidate moves to the intruder
     nearest to it, passed on the side of the path where that corner lies; with ``cfg.side_guard`` set, an
     intruder nearer than R_D + side_guard is passed on the side of the robot's heading where it lies.
 
