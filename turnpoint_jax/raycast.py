@@ -27,7 +27,7 @@ from turnpoint_jax.types import Scan, SimConfig, World
 _PARALLEL_EPS = 1e-12  # |d x e| below this: the beam is parallel to the segment and misses it
 _GRAZE_EPS = 1e-12  # floor of sqrt(b^2 - c) in a circle's slope (an exact graze has an infinite one)
 _BLOCK = 16  # obstacles tested in one fused kernel per loop iteration
-_LANES = 8  # float32 lanes of one vector in XLA:CPU's kernels (256 bits): beams are padded to these
+_LANES = 8  # beams are padded to a multiple of this: whole 256-bit vectors of float32 in XLA:CPU kernels
 
 
 def beam_offsets(cfg: SimConfig) -> np.ndarray:
