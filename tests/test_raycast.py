@@ -339,6 +339,37 @@ def test_any_beam_and_obstacle_count_matches_numpy(num_beams, num_segments, num_
         np.testing.assert_allclose(np.asarray(scan.angles), np_beam_angles(pose[2], num_beams), atol=2e-6)
 
 
+@pytest.mark.parametrize("num_beams", [5, 13])
+def test_range_gradients_with_padded_beams(num_beams):
+    # Beam counts that the scan pads: forward mode against central differences, reverse against forward.
+    arrays, poses = count_scene(np.random.default_rng(7 + num_beams), 17, 17)
+    cfg = SimConfig(num_beams=num_beams)
+    h = 1e-6
+    with jax.enable_x64(True):
+        world = jax.tree.map(
+            lambda x: jnp.asarray(x, jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+            make_world(*arrays),
+        )
+        ranges = jax.jit(lambda p, w: raycast(p, w, cfg).ranges)
+        for pose in poses:
+            margin = np_margins(pose, *arrays, num_beams=num_beams)
+            true, _ = np_raycast(pose, *arrays, max_range=np.inf, num_beams=num_beams)
+            good = (margin > 1e-2) & (np.abs(true - cfg.max_range) > 1e-2) & (true < cfg.max_range)
+            p = jnp.asarray(pose, jnp.float64)
+            J = np.asarray(jax.jacfwd(ranges)(p, world))
+            assert J.shape == (num_beams, 3)
+            fd = np.stack(
+                [
+                    (np.asarray(ranges(p + h * e, world)) - np.asarray(ranges(p - h * e, world))) / (2 * h)
+                    for e in np.eye(3)
+                ],
+                axis=1,
+            )
+            assert good.sum() >= 2
+            np.testing.assert_allclose(J[good], fd[good], rtol=1e-5, atol=1e-5)
+            np.testing.assert_allclose(np.asarray(jax.jacrev(ranges)(p, world)), J, rtol=1e-10, atol=1e-10)
+
+
 def test_beam_geometry():
     off = beam_offsets(CFG)
     assert off.shape == (181,)
