@@ -131,6 +131,13 @@ def make_world(segments, seg_valid, circles, circ_valid, bounds=BOUNDS) -> World
     )
 
 
+def float64_world(world: World) -> World:
+    """``world`` with its float arrays in float64 (call under ``jax.enable_x64``)."""
+    return jax.tree.map(
+        lambda x: jnp.asarray(x, jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x, world
+    )
+
+
 def random_world_arrays(rng):
     segs = bounds_segments()
     for _ in range(8):
@@ -346,10 +353,7 @@ def test_range_gradients_with_padded_beams(num_beams):
     cfg = SimConfig(num_beams=num_beams)
     h = 1e-6
     with jax.enable_x64(True):
-        world = jax.tree.map(
-            lambda x: jnp.asarray(x, jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
-            make_world(*arrays),
-        )
+        world = float64_world(make_world(*arrays))
         ranges = jax.jit(lambda p, w: raycast(p, w, cfg).ranges)
         for pose in poses:
             margin = np_margins(pose, *arrays, num_beams=num_beams)
@@ -487,10 +491,7 @@ def test_range_gradients_against_finite_differences(random_scenes):
         rng_f = jax.jit(lambda p, w: raycast(p, w, CFG).ranges)
         for i in range(0, len(arrays), 3):
             a = arrays[i]
-            world = jax.tree.map(
-                lambda x: jnp.asarray(x, jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
-                make_world(*a),
-            )
+            world = float64_world(make_world(*a))
             for pose in poses[i, :3]:
                 margin = np_margins(pose, *a)
                 ref, _ = np_raycast(pose, *a)
@@ -554,10 +555,7 @@ def test_range_gradient_in_the_obstacles():
     # A tilted segment's end point moved in a generic direction: against central differences (float64).
     with jax.enable_x64(True):
         seg = jnp.asarray([[[2.0, -1.5], [3.5, 2.0]]], jnp.float64)
-        tilted = jax.tree.map(
-            lambda x: jnp.asarray(x, jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x,
-            make_world([((2.0, -1.5), (3.5, 2.0))], [True], [(0.0, 0.0, 1.0)], [False]),
-        )
+        tilted = float64_world(make_world([((2.0, -1.5), (3.5, 2.0))], [True], [(0.0, 0.0, 1.0)], [False]))
         f = jax.jit(lambda s: raycast(jnp.zeros(3, jnp.float64), tilted._replace(segments=s), CFG).ranges)
         direction = jnp.asarray([[[0.0, 0.0], [0.6, -0.8]]], jnp.float64)
         _, dr = jax.jvp(f, (seg,), (direction,))

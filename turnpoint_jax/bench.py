@@ -193,8 +193,6 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     # Raycast alone, at every world's start pose.
     log(f"raycast: {n} worlds x {opts.beams} beams x {segments} segments")
     scan = jax.jit(jax.vmap(lambda p, w: raycast(p, w, cfg)))
-    # One scan of the batch takes milliseconds, so its best is taken over more calls than the step's: a
-    # few calls of it are at the mercy of whatever else the machine does in those milliseconds.
     first, t_scan, _ = best_of(lambda: scan(worlds.start, worlds), RAYCAST_REPEATS * opts.repeats)
     report["compile_s"]["raycast"] = _round(first - t_scan, 2)
     scans = n / t_scan
