@@ -98,12 +98,6 @@ def _bits(dtype) -> tuple[np.dtype, np.integer]:
     return u, u.type(np.iinfo(u).max)
 
 
-def _offsets(cfg: SimConfig, lanes: int) -> np.ndarray:
-    """(K',) [rad] beam offsets, padded with copies of the last to a multiple of ``lanes`` beams."""
-    off = beam_offsets(cfg)
-    return np.concatenate([off, np.full(-len(off) % lanes, off[-1])])
-
-
 def _directions(pose: Array, offsets: np.ndarray) -> tuple[Array, Array]:
     """(K',) x and y of the unit beams: the heading's cos/sin rotating the offsets' cos/sin."""
     c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
@@ -129,7 +123,7 @@ def bare_ranges(pose: Array, segments: Array, cfg: SimConfig) -> Array:
     Beams are padded to a multiple of ``_LANES``, so that every vector of the kernel is full; the loop
     runs over the segments, ``_UNROLL`` of them fused into one kernel per iteration.
     """
-    dx, dy = _directions(pose, _offsets(cfg, _LANES))
+    dx, dy = _directions(pose, beam_offsets(cfg, _LANES))
     a = segments[:, 0] - pose[:2]  # (S, 2): a - o
     b = segments[:, 1] - pose[:2]
     e = segments[:, 1] - segments[:, 0]
@@ -225,7 +219,7 @@ def variant_ranges(v: Variant) -> Callable[[Array, Array, SimConfig], Array]:
     hit = _HITS[v.test]
 
     def ranges(pose: Array, segments: Array, cfg: SimConfig) -> Array:
-        dx, dy = _directions(pose, _offsets(cfg, v.lanes))
+        dx, dy = _directions(pose, beam_offsets(cfg, v.lanes))
         a = segments[:, 0] - pose[:2]  # (S, 2): a - o
         b = segments[:, 1] - pose[:2]
         e = segments[:, 1] - segments[:, 0]

@@ -384,6 +384,12 @@ def test_beam_geometry():
     half = beam_offsets(SimConfig(num_beams=361))
     np.testing.assert_allclose(np.diff(half), PI / 360, atol=1e-12)
     np.testing.assert_allclose(beam_offsets(SimConfig(num_beams=1)), [0.0])
+    # Padded to whole vectors: the 181 offsets, then three copies of the last (pi/2).
+    padded = beam_offsets(CFG, 8)
+    assert padded.shape == (184,)
+    np.testing.assert_array_equal(padded[:181], off)
+    np.testing.assert_allclose(padded[181:], PI / 2, atol=1e-12)
+    assert beam_offsets(SimConfig(num_beams=1), 8).shape == (8,)
 
 
 def test_first_beam_looks_right_last_looks_left():

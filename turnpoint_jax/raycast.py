@@ -30,11 +30,13 @@ _BLOCK = 16  # obstacles tested in one fused kernel per loop iteration
 _LANES = 8  # beams are padded to a multiple of this: whole 256-bit vectors of float32 in XLA:CPU kernels
 
 
-def beam_offsets(cfg: SimConfig) -> np.ndarray:
-    """(K,) [rad] beam angles relative to the heading, from the robot's right (-fov/2) to its left."""
-    if cfg.num_beams == 1:
-        return np.zeros(1)
-    return np.linspace(-cfg.fov / 2.0, cfg.fov / 2.0, cfg.num_beams)
+def beam_offsets(cfg: SimConfig, lanes: int = 1) -> np.ndarray:
+    """(K,) [rad] beam angles relative to the heading, from the robot's right (-fov/2) to its left.
+
+    With ``lanes`` > 1 the K offsets are followed by copies of the last, up to a multiple of ``lanes``.
+    """
+    off = np.zeros(1) if cfg.num_beams == 1 else np.linspace(-cfg.fov / 2.0, cfg.fov / 2.0, cfg.num_beams)
+    return np.concatenate([off, np.full(-len(off) % lanes, off[-1])])
 
 
 def _running_min(hits: Callable[..., Array], params: Sequence[Array], init: Array) -> Array:
@@ -190,9 +192,7 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
     k = cfg.num_beams
     # The beams padded with copies of the last to whole vectors of _LANES, so that no kernel of the
     # obstacle loop ends each scan with a scalar loop over the remainder; the copies are cut off after.
-    padded = beam_offsets(cfg)
-    padded = np.concatenate([padded, np.full(-k % _LANES, padded[-1])])
-    offsets = jnp.asarray(padded, pose.dtype)
+    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
     # Beam directions by rotating the fixed offsets: two trig calls per robot, not per beam.
     c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
     oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
