@@ -19,7 +19,10 @@ import functools
 import json
 import math
 import os
+import sys
 import time
+import zipfile
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -50,6 +53,7 @@ HISTORY_COLUMNS = (
 )
 OUTPUT_FILES = ("gains.json", "history.csv", "run.json", "checkpoint.npz")
 CURVE_FILE = "learning_curve.png"
+CURVE_COLUMNS = ("rollouts", "val_time_s", "val_success")  # what the learning curve plots
 _FORMAT = 1
 
 
@@ -341,9 +345,9 @@ def _save_checkpoint(path: Path, method_state: Any, progress: Progress) -> None:
 
 def _load_checkpoint(path: Path, template: Any) -> tuple[Any, Progress]:
     try:
-        with np.load(path) as z:
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:  # the file closes on any failure
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:  # a cut or damaged file
         raise RunError(f"{path}: cannot read the checkpoint ({e.__class__.__name__}: {e})") from None
     leaves, treedef = jax.tree.flatten(template)
     try:
@@ -354,6 +358,16 @@ def _load_checkpoint(path: Path, template: Any) -> tuple[Any, Progress]:
         if np.shape(a) != np.shape(t):
             raise RunError(f"{path}: state_{i}: shape {np.shape(a)} does not match {np.shape(t)}")
     state = jax.tree.unflatten(treedef, [jnp.asarray(a) for a in restored])
+    # What _save_checkpoint writes besides the state: name -> (shape, None for any length).
+    shapes = {"counters": (2,), "wall": (), "history": (None, len(HISTORY_COLUMNS))}
+    if "best_raw" in data or "best" in data:
+        shapes |= {"best_raw": (None,), "best": (4,)}
+    for name, shape in shapes.items():
+        a = data.get(name)
+        ok = a is not None and a.ndim == len(shape) and np.issubdtype(a.dtype, np.number)
+        if not ok or any(n is not None and n != m for n, m in zip(shape, a.shape, strict=True)):
+            problem = "missing or malformed in the checkpoint (start again with --force)"
+            raise RunError(f"{path}: {name}: {problem}")
     step, rollouts = (int(v) for v in data["counters"])
     best = tuple(float(v) for v in data["best"]) if "best" in data else None
     progress = Progress(
@@ -384,13 +398,30 @@ def history_csv(rows: list) -> str:
 
 
 def read_history(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """A history CSV as columns (NaN for empty cells)."""
-    lines = Path(path).read_text(encoding="utf-8").strip().splitlines()
-    header = lines[0].split(",")
+    """A history CSV as columns (NaN for empty cells).
+
+    Raises:
+        RunError: an unreadable file, a header without the columns the learning curve plots, or a row
+            whose cells are not as many as the header's or not numbers.
+    """
+    try:
+        lines = Path(path).read_text(encoding="utf-8").strip().splitlines()
+    except (OSError, UnicodeDecodeError) as e:
+        raise RunError(f"{path}: cannot read: {e}") from None
+    header = lines[0].split(",") if lines else []
+    missing = [c for c in CURVE_COLUMNS if c not in header]
+    if missing:
+        raise RunError(f"{path}: line 1: the header lacks the column {missing[0]!r}")
     cols: dict[str, list[float]] = {h: [] for h in header}
-    for line in lines[1:]:
-        for h, v in zip(header, line.split(","), strict=True):
-            cols[h].append(float(v) if v else math.nan)
+    for number, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise RunError(f"{path}: line {number}: {len(cells)} cells, the header has {len(header)}")
+        for h, v in zip(header, cells, strict=True):
+            try:
+                cols[h].append(float(v) if v else math.nan)
+            except ValueError:
+                raise RunError(f"{path}: line {number}: {h}: not a number: {v[:40]!r}") from None
     return {h: np.asarray(v, np.float64) for h, v in cols.items()}
 
 
@@ -448,6 +479,8 @@ class Tuner:
                 saved = json.loads(saved_path.read_text(encoding="utf-8"))
             except (OSError, ValueError) as e:
                 raise RunError(f"{saved_path}: cannot read the run's settings ({e})") from None
+            if not isinstance(saved, dict):
+                raise RunError(f"{saved_path}: (top level): expected an object of the run's settings")
             _compare_settings(saved_path, saved, self.s.to_json())
             return _load_checkpoint(ckpt, fresh)
         return fresh, Progress(0, 0, 0.0, [], None, None)
@@ -551,7 +584,12 @@ def plot_curves(folder: Path) -> Path | None:
     One line per subfolder of ``folder`` that holds a ``history.csv`` (each method's DIR/METHOD/, and
     any other run copied beside them), labelled with the subfolder's name.
     """
-    runs = [(p.parent.name, p) for p in sorted(folder.glob("*/history.csv"))]
+    runs = []
+    for path in sorted(folder.glob("*/history.csv")):
+        try:
+            runs.append((path.parent.name, read_history(path)))
+        except RunError as e:  # another run's file: the curve leaves it out, this run's outputs stand
+            print(f"warning: the learning curve leaves out {e}", file=sys.stderr)
     if not runs:
         return None
     import matplotlib
@@ -560,8 +598,7 @@ def plot_curves(folder: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    for name, path in runs:
-        h = read_history(path)
+    for name, h in runs:
         ok = np.isfinite(h["val_time_s"])
         ax1.plot(h["rollouts"][ok], h["val_time_s"][ok], marker="o", ms=3, label=name)
         ax2.plot(h["rollouts"][ok], h["val_success"][ok], marker="o", ms=3, label=name)

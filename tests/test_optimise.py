@@ -13,6 +13,7 @@ import io
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -27,7 +28,7 @@ import pytest
 
 from optimise.objective import SurrogateConfig, surrogate_terms
 from optimise.params import BOUNDS, BoundsError, from_gains, make_space, rd_bounds, to_gains
-from optimise.tune import HISTORY_COLUMNS, Hyper, aggregate, history_csv, read_history
+from optimise.tune import HISTORY_COLUMNS, Hyper, RunError, aggregate, history_csv, plot_curves, read_history
 from turnpoint_jax import cli
 from turnpoint_jax.control import lyapunov_derivative
 from turnpoint_jax.gains_io import load_gains_file
@@ -151,6 +152,32 @@ def test_history_csv_round_trip():
     text = history_csv(rows)
     assert text.splitlines()[0].split(",") == list(HISTORY_COLUMNS)
     assert text.splitlines()[2] == "1,8,12.25,,,,3.0"
+
+
+@pytest.mark.parametrize(
+    ("text", "problem"),
+    [
+        ("step,rollouts\n1,2,3\n", "line 1: the header lacks the column 'val_time_s'"),
+        (history_csv([[0, 0, 1.0, 5.0, 0.5, 0.0, 1.0]]) + "1,2,3\n", "line 3: 3 cells, the header has 7"),
+        (
+            history_csv([[0, 0, 1.0, 5.0, 0.5, 0.0, 1.0]]).replace(",5,", ",fast,"),
+            "line 2: val_time_s: not a number: 'fast'",
+        ),
+        ("", "line 1: the header lacks the column 'rollouts'"),
+    ],
+    ids=["short-header", "short-row", "word", "empty"],
+)
+def test_a_malformed_history_is_one_error_and_the_curve_leaves_it_out(tmp_path, capsys, text, problem):
+    good, bad = tmp_path / "grad" / "history.csv", tmp_path / "zz" / "history.csv"
+    for path, content in ((good, history_csv([[0, 0, 1.0, 5.0, 0.5, 0.0, 1.0]])), (bad, text)):
+        path.parent.mkdir()
+        path.write_text(content)
+    with pytest.raises(RunError) as info:
+        read_history(bad)
+    assert str(info.value) == f"{bad}: {problem}"
+    assert plot_curves(tmp_path) == tmp_path / "learning_curve.png"  # drawn from the sound run
+    assert (tmp_path / "learning_curve.png").read_bytes().startswith(b"\x89PNG")
+    assert capsys.readouterr().err == f"warning: the learning curve leaves out {bad}: {problem}\n"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -458,6 +485,49 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys, tune_env, full_run
             "3",
         ],
     )
+
+
+def _break(folder: Path, name: str, damage) -> Path:
+    """A copy of the method folder ``folder``/grad with ``damage(path)`` done to its file ``name``."""
+    copy = folder.parent / f"{folder.name}_{name}_{damage.__name__}"
+    shutil.copytree(folder, copy)
+    damage(copy / "grad" / name)
+    return copy
+
+
+def _empty_list(path: Path) -> None:
+    path.write_text("[]")
+
+
+def _cut_in_half(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+def _no_counters(path: Path) -> None:
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k != "counters"}
+    with open(path, "wb") as f:
+        np.savez(f, **arrays)
+
+
+@pytest.mark.parametrize(
+    ("name", "damage", "problem"),
+    [
+        ("run.json", _empty_list, "run.json: (top level): expected an object of the run's settings"),
+        ("checkpoint.npz", _cut_in_half, "checkpoint.npz: cannot read the checkpoint (BadZipFile"),
+        ("checkpoint.npz", _no_counters, "checkpoint.npz: counters: missing or malformed in the checkpoint"),
+    ],
+    ids=["settings-not-an-object", "checkpoint-cut", "checkpoint-without-counters"],
+)
+def test_a_damaged_run_folder_is_a_one_line_error_on_resume(
+    capsys, tune_env, full_run, name, damage, problem
+):
+    full, _ = full_run
+    broken = _break(full, name, damage)
+    before = {p.name: p.read_bytes() for p in (broken / "grad").iterdir()}
+    err = _error(capsys, _tune_argv(tune_env, broken, STEPS + 1, "--resume"))
+    assert problem in err, err
+    assert {p.name: p.read_bytes() for p in (broken / "grad").iterdir()} == before  # nothing rewritten
 
 
 def test_saved_decisions_give_the_gradient_of_recomputed_ones(monkeypatch):
