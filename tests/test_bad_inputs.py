@@ -50,6 +50,22 @@ def gains(**changes) -> str:
     return json.dumps({k: v for k, v in d.items() if v is not None})
 
 
+def npy_claiming(rows: int) -> bytes:
+    """A BARN path file whose header claims ``rows`` rows of two int64 cells; it holds two."""
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, np.array([[5, 0], [5, 29]], np.int64))
+    data = buf.getvalue()
+    old = b"'shape': (2, 2), }"
+    new = f"'shape': ({rows}, 2), }}".encode()
+    start = data.index(old)
+    end = start + len(old)
+    padding = len(data[end : data.index(b"\n")]) - (len(new) - len(old))  # the header keeps its length
+    assert padding >= 0
+    return data[:start] + new + b" " * padding + data[data.index(b"\n") :]
+
+
 def barn(csv: str, path: np.ndarray | None = None) -> dict[str, str | bytes]:
     import io
 
@@ -124,6 +140,18 @@ CASES = [
     ),
     ("world-not-utf8", {"w.json": b"\xff\xfe{}"}, ["{d}/w.json"], "w.json: (file): cannot read"),
     (
+        "world-lone-surrogate",
+        {"w.json": world(name="\ud800room")},
+        ["{d}/w.json"],
+        "w.json: (json): a string holds a lone surrogate escape",
+    ),
+    (
+        "world-file-name-not-utf8",
+        {"w\udcff.json": world()},  # the byte 0xff in the name, as Python's file system encoding reads it
+        ["{d}/w\udcff.json"],
+        "w\\udcff.json: (file): the file name is not valid UTF-8",
+    ),
+    (
         "world-duplicate-key",
         {"w.json": '{"name": "a", "name": "b"}'},
         ["{d}/w.json"],
@@ -194,6 +222,12 @@ CASES = [
         {"w.json": world(meta={"time_limit_s": 1e12})},
         ["{d}/w.json"],
         "w.json: meta.time_limit_s: expected seconds in",
+    ),
+    (
+        "meta-barn-length-not-a-number",
+        {"w.json": world(meta={"barn_path_length_m": "long"})},
+        ["{d}/w.json"],
+        "w.json: meta.barn_path_length_m: must be a length in metres > 0, got 'long'",
     ),
     (
         "meta-unknown-robot",
@@ -298,6 +332,12 @@ CASES = [
         "m.map: (metres per cell): a 4 x 3 map at 300 m per cell spans 1200 m",
     ),
     (
+        "movingai-cells-too-small",
+        {"movingai/m.map": MAP, "movingai/m.map.scen": SCEN},
+        ["movingai:m.map:mpc=1e-30", "--data", "{d}"],
+        "m.map: (metres per cell): 1e-30 m per cell is below 0.001 m",
+    ),
+    (
         "barn-truncated",
         barn("# x,y,radius\n-0.075,0.075,0.075\n-0.225,0.0"),
         ["barn:all", "--data", "{d}"],
@@ -315,7 +355,44 @@ CASES = [
         ["barn:all", "--data", "{d}"],
         "path_0.npy: (npy): not a readable .npy",
     ),
+    (
+        "barn-path-file-claims-more-than-it-holds",
+        {**barn("# x,y,radius\n-0.075,0.075,0.075\n"), "barn/path_files/path_0.npy": npy_claiming(10**11)},
+        ["barn:all", "--data", "{d}"],
+        "path_0.npy: (npy): not a readable .npy array",
+    ),
+    # A baseline's parameter file.
+    (
+        "baseline-params-huge-integer",
+        {"ok.json": world(), "p.json": '{"alpha": 1' + "0" * 400 + "}"},
+        ["{d}/ok.json", "--planner", "dwa", "--gains", "{d}/p.json"],
+        "p.json: alpha: number is too large to be finite",
+    ),
+    (
+        "baseline-params-beyond-float32-arithmetic",
+        {"ok.json": world(), "p.json": '{"Vmax": 1e39}'},
+        ["{d}/ok.json", "--planner", "dwa", "--gains", "{d}/p.json"],
+        "p.json: Vmax: must be <= 1e+06",
+    ),
     # Arguments and outputs.
+    (
+        "settings-value-too-large",
+        {"ok.json": world()},
+        ["{d}/ok.json", "--settings", "default,minimum_patience=1e300"],
+        "minimum_patience: expected seconds from 0 to 86400",
+    ),
+    (
+        "csv-names-the-journal",
+        {"ok.json": world()},
+        ["{d}/ok.json", "--json", "{d}/out/c.json", "--csv", "{d}/out/c.json.journal"],
+        "c.json.journal: --csv names the file of the eval's journal",
+    ),
+    (
+        "output-folder-not-writable",
+        {"ok.json": world()},
+        ["{d}/ok.json", "--json", "/proc/r.json"],
+        "/proc/r.json: cannot write in folder '/proc'",
+    ),
     (
         "horizon-too-long",
         {"ok.json": world()},

@@ -51,6 +51,15 @@ def test_two_outputs_on_one_path_are_refused_before_any_work(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("point", ["1e300,1e300", "0,-1000.5", "nan,1"])
+def test_a_turning_point_beyond_the_coordinate_limit_is_refused(tmp_path, capsys, point):
+    out = tmp_path / "field.png"
+    code, err = call(["field", room(tmp_path), "--plot", str(out), "--turning-point", point], capsys)
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert f"expected X,Y in metres within +-1000, got '{point}'" in err
+    assert not out.exists()
+
+
 @pytest.mark.skipif(not (DATA / "movingai").is_dir(), reason=f"no benchmark data at {DATA}")
 @pytest.mark.parametrize("opts", ["count=-1", "mpc=0", "count=0", "count=1,count=2"])
 def test_bad_movingai_options_are_one_line_errors(capsys, opts):

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from turnpoint_jax.journal import EvalJournal, JournalError, journal_path
+from turnpoint_jax.journal import EvalJournal, JournalError, journal_path, output_key, recorded_outputs
 from turnpoint_jax.types import Result
 
 REPO = Path(__file__).resolve().parents[1]
@@ -116,20 +116,25 @@ def test_the_journal_is_removed_once_the_outputs_are_written(runs):
     assert not [p for p in runs["tmp"].iterdir() if p.name.endswith(".tmp")]
 
 
-def test_a_journal_of_another_run_is_refused(runs):
-    """Resuming with other inputs (here another horizon) is a one-line error that writes nothing."""
-    tmp = runs["tmp"]
-    other = tmp / "other.json"
-    header = {"journal": "turnpoint-eval", "version": 1, "fingerprint": "0" * 64, "worlds": 28}
-    journal_path(other).write_text(json.dumps(header) + "\n")
-    proc = subprocess.run(
-        _eval(other, runs["cache"], "--resume"),
+def _resume(out: Path, runs) -> subprocess.CompletedProcess:
+    """``eval --resume`` writing ``out`` (and its CSV), in the module's cache."""
+    return subprocess.run(
+        _eval(out, runs["cache"], "--resume"),
         cwd=REPO,
         env=_env(runs["cache"]),
         capture_output=True,
         text=True,
         timeout=600,
     )
+
+
+def test_a_journal_of_another_run_is_refused(runs):
+    """Resuming with other inputs (here another horizon) is a one-line error that writes nothing."""
+    tmp = runs["tmp"]
+    other = tmp / "other.json"
+    header = {"journal": "turnpoint-eval", "version": 1, "fingerprint": "0" * 64, "worlds": 28}
+    journal_path(other).write_text(json.dumps(header) + "\n")
+    proc = _resume(other, runs)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
     assert "other.json.journal: (journal): belongs to a different run" in proc.stderr
     assert not other.exists()
@@ -141,29 +146,33 @@ def test_a_run_killed_after_writing_its_outputs_resumes_without_force(runs):
     late = tmp / "late.json"
     shutil.copy(runs["whole"], late)
     shutil.copy(runs["whole"].with_suffix(".csv"), late.with_suffix(".csv"))
-    shutil.copy(tmp / "partial.journal", journal_path(late))
-    proc = subprocess.run(
-        _eval(late, runs["cache"], "--resume"),
-        cwd=REPO,
-        env=_env(runs["cache"]),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    partial = (tmp / "partial.journal").read_bytes()
+    whole_lines = partial[: partial.rfind(b"\n") + 1]  # resuming drops a torn last line before appending
+    # What the run records before writing each output:
+    records = "".join(json.dumps({"output": output_key(p)}) + "\n" for p in (late, late.with_suffix(".csv")))
+    journal_path(late).write_bytes(whole_lines + records.encode())
+    proc = _resume(late, runs)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert late.read_bytes() == runs["whole"].read_bytes()
     assert late.with_suffix(".csv").read_bytes() == runs["whole"].with_suffix(".csv").read_bytes()
     assert not journal_path(late).exists()
     # Without a journal, --resume does not license overwriting: the output is kept, one-line error.
-    proc = subprocess.run(
-        _eval(late, runs["cache"], "--resume"),
-        cwd=REPO,
-        env=_env(runs["cache"]),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    proc = _resume(late, runs)
     assert proc.returncode == 2 and "--force" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+
+
+def test_resume_keeps_an_existing_file_the_journal_does_not_name(runs):
+    """A file at an output path that the interrupted run had not begun to write is not its own: kept."""
+    tmp = runs["tmp"]
+    mine = tmp / "mine.json"
+    precious = mine.with_suffix(".csv")
+    precious.write_text("someone else's table\n")
+    shutil.copy(tmp / "partial.journal", journal_path(mine))
+    proc = _resume(mine, runs)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "mine.csv: exists, use --force to overwrite" in proc.stderr
+    assert precious.read_text() == "someone else's table\n" and not mine.exists()
+    assert journal_path(mine).read_bytes() == (tmp / "partial.journal").read_bytes()  # left to resume
 
 
 # ---------------------------------------------------------------------------------------------
@@ -236,3 +245,71 @@ def test_journal_with_a_corrupt_middle_line_is_an_error(tmp_path):
     path.write_text("\n".join([text[0], "garbage", text[1]]) + "\n")
     with pytest.raises(JournalError, match="line 2 is not a JSON object"):
         EvalJournal(path, "a" * 64, 3, resume=True, force=False)
+
+
+def _journal_with(path: Path, line: dict) -> None:
+    """A journal of 3 worlds whose second line is ``line``."""
+    EvalJournal(path, "a" * 64, 3, resume=False, force=False).close()
+    with open(path, "a", encoding="utf-8") as f:
+        f.write(json.dumps(line) + "\n")
+
+
+def _fields(**changes) -> dict:
+    sound = {k: np.asarray(v).tolist() for k, v in zip(Result._fields, _result(1), strict=True)}
+    return {**sound, **changes}
+
+
+@pytest.mark.parametrize(
+    ("line", "problem"),
+    [
+        (
+            {"i": 1, "result": _fields(time_to_goal="abc")},
+            "line 2: result field 'time_to_goal': expected a number",
+        ),
+        (
+            {"i": 1, "result": _fields(path_length={})},
+            "line 2: result field 'path_length': expected a number",
+        ),
+        ({"i": 1, "result": _fields(reached=0)}, "line 2: result field 'reached': expected true or false"),
+        ({"i": 1, "result": _fields(steps=1.5)}, "line 2: result field 'steps': expected a whole number"),
+        ({"i": 1, "result": _fields(escapes=-1)}, "line 2: result field 'escapes': expected a whole number"),
+        (
+            {"i": 1, "result": _fields(final_pose=[1.0, 2.0])},
+            "result field 'final_pose': expected a list of 3",
+        ),
+        ({"i": 1, "shortest": -2.0}, "line 2: bad shortest path -2.0 (expected a length >= 0)"),
+        ({"i": 1, "shortest": 10**400}, "line 2: bad shortest path 1000"),
+        ({"output": 7}, "line 2: bad output record"),
+    ],
+    ids=[
+        "string",
+        "object",
+        "int-for-bool",
+        "float-for-count",
+        "negative-count",
+        "short-pose",
+        "negative-length",
+        "huge-length",
+        "output-not-a-path",
+    ],  # fmt: skip
+)
+def test_journal_lines_of_the_wrong_kind_are_an_error_naming_line_and_field(tmp_path, line, problem):
+    path = tmp_path / "r.json.journal"
+    _journal_with(path, line)
+    with pytest.raises(JournalError) as info:
+        EvalJournal(path, "a" * 64, 3, resume=True, force=False)
+    assert str(info.value).startswith(f"{path}: (journal): ") and problem in str(info.value), info.value
+
+
+def test_journal_keeps_the_outputs_it_recorded(tmp_path):
+    path = tmp_path / "r.json.journal"
+    j = EvalJournal(path, "a" * 64, 3, resume=False, force=False)
+    j.close()  # as the eval does once the rollouts end
+    j.add_output(tmp_path / "r.json")
+    j.add_output(tmp_path / "sub" / ".." / "r.csv")
+    j.close()
+    expected = {str((tmp_path / "r.json").resolve()), str((tmp_path / "r.csv").resolve())}
+    assert recorded_outputs(path) == expected
+    again = EvalJournal(path, "a" * 64, 3, resume=True, force=False)
+    again.close()
+    assert again.outputs == expected

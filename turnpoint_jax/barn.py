@@ -158,15 +158,18 @@ def read_barn_path(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     source = str(path)
     try:
-        cells = np.load(path, allow_pickle=False)
+        # Mapped, not read: a header that claims more data than the file holds fails here, before any
+        # allocation of the size it claims.
+        cells = np.load(path, allow_pickle=False, mmap_mode="r")
     except FileNotFoundError as e:
         raise WorldError(source, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
-    except (OSError, ValueError, EOFError) as e:
+    except (OSError, ValueError, EOFError, MemoryError) as e:
         raise WorldError(source, "(npy)", f"not a readable .npy array: {e}") from None
     if not isinstance(cells, np.ndarray):
         raise WorldError(source, "(npy)", f"expected one array, got {type(cells).__name__}")
     if cells.ndim != 2 or cells.shape[1] != 2 or cells.shape[0] < 1:
         raise WorldError(source, "(npy)", f"expected shape (n, 2) with n >= 1, got {cells.shape}")
+    cells = np.array(cells)  # a copy in memory: the map is released with it
     if not np.issubdtype(cells.dtype, np.integer):
         raise WorldError(source, "(npy)", f"expected integer grid cells, got dtype {cells.dtype}")
     outside = np.flatnonzero(np.any((cells < 0) | (cells >= BARN_GRID), axis=1))

@@ -38,7 +38,7 @@ import argparse
 import dataclasses
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import TextIO
 
@@ -76,6 +76,7 @@ from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.turning_point import parse_settings
 from turnpoint_jax.types import PLANNERS, Gains, SimConfig
 from turnpoint_jax.world import (
+    COORDINATE_LIMIT,
     MAX_HORIZON,
     WorldError,
     WorldSpec,
@@ -488,8 +489,9 @@ def _point(text: str) -> tuple[float, float]:
         x, y = (float(v) for v in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise argparse.ArgumentTypeError(f"expected finite X,Y in metres, got {text!r}")
+    if not (abs(x) <= COORDINATE_LIMIT and abs(y) <= COORDINATE_LIMIT):  # False for NaN too
+        limit = f"{COORDINATE_LIMIT:g}"
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres within +-{limit}, got {text!r}")
     return x, y
 
 
@@ -523,15 +525,24 @@ def _check_outputs(
     plot_path: str | None = None,
     csv_path: str | None = None,
     animate_path: str | None = None,
+    *,
+    journal: Path | None = None,
+    rewrite: Collection[str] = (),
 ) -> None:
+    """Refuse now what writing the outputs later would; ``journal``: the eval's journal file, which no
+    output may share, and ``rewrite``: outputs (``journal.output_key``) a resumed run may write again."""
+    from turnpoint_jax.journal import output_key
+
     named = {"--json": json_path, "--plot": plot_path, "--csv": csv_path, "--animate": animate_path}
     paths = [(flag, p) for flag, p in named.items() if p is not None]
     for i, (flag_a, a) in enumerate(paths):
         for flag_b, b in paths[i + 1 :]:
             if Path(a).resolve() == Path(b).resolve():
                 raise CliError(f"{a}: {flag_a} and {flag_b} name the same file")
+        if journal is not None and Path(a).resolve() == journal.resolve():
+            raise CliError(f"{a}: {flag_a} names the file of the eval's journal")
     for _, p in paths:
-        check_output_path(p, force=force)
+        check_output_path(p, force=force or output_key(p) in rewrite)
     if plot_path is not None:
         from turnpoint_jax.plotting import check_plot_path
 
@@ -722,15 +733,16 @@ _WORLD_TABLE_LIMIT = 40  # worlds: above this only the per-suite table is printe
 
 
 def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) -> int:
+    from turnpoint_jax.journal import output_key
     from turnpoint_jax.sharding import is_writer
 
     _start_processes(args)
     skipped: list[WorldError] | None = [] if args.skip_invalid else None
     suites = resolve_suites(world_args, data_dir=args.data, skipped=skipped)
     gains = _planner_params(args)
-    overwrite = args.force or _resuming(args)
+    journal_file, rewrite = _journal_outputs(args)
     if is_writer():  # with several processes, process 0 alone prints and writes
-        _check_outputs(overwrite, args.json, args.plot, args.csv)
+        _check_outputs(args.force, args.json, args.plot, args.csv, journal=journal_file, rewrite=rewrite)
     cfg = _config(args.max_time, record=False, settings=args.settings)
     cfg = dataclasses.replace(cfg, planner=args.planner)
     suites = _check_settings(suites, cfg, gains, skipped)
@@ -781,15 +793,24 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         print(eval_table(report), file=out)
         print(file=out)
     print(suite_table(report), file=out)
+
+    def replaceable(path: str) -> bool:
+        """Record ``path`` in the journal (a resumed run may write it again); whether it may replace a
+        file, as checked before simulating."""
+        if journal is not None:
+            journal.add_output(path)
+        return args.force or output_key(path) in rewrite
+
     # The figure re-runs a sample of worlds: drawn first, so a failure there leaves no other file behind.
     if args.plot is not None:
+        replaceable(args.plot)
         _plot_sample(suites, report, gains, cfg, args.plot)
         print(f"wrote {args.plot}", file=out)
     if args.json is not None:
-        write_json_atomic(report, args.json, force=overwrite)
+        write_json_atomic(report, args.json, force=replaceable(args.json))
         print(f"wrote {args.json}", file=out)
     if args.csv is not None:
-        write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=overwrite)
+        write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=replaceable(args.csv))
         print(f"wrote {args.csv}", file=out)
     if journal is not None:
         journal.finish()
@@ -823,14 +844,20 @@ def _check_settings(suites, cfg: SimConfig, gains: Gains, skipped: list | None):
     return kept
 
 
-def _resuming(args: argparse.Namespace) -> bool:
-    """``--resume`` with a journal beside the output: the run stopped after some or all of its outputs were
-    written (before the journal was deleted), and writing them again from the journal gives the same bytes;
-    the journal's fingerprint still has to match the run (``_open_journal``)."""
-    from turnpoint_jax.journal import journal_path
+def _journal_outputs(args: argparse.Namespace) -> tuple[Path | None, set[str]]:
+    """The eval's journal file (None without a file output) and the outputs a resumed run may write again.
+
+    With ``--resume`` and a journal, those are the outputs the journal says the interrupted run had begun
+    to write (it stopped before deleting the journal), and writing them again gives the same bytes; the
+    journal's fingerprint still has to match the run (``_open_journal``). Any other existing file needs
+    ``--force``."""
+    from turnpoint_jax.journal import journal_path, recorded_outputs
 
     output = args.json if args.json is not None else args.csv
-    return bool(args.resume) and output is not None and journal_path(output).exists()
+    if output is None:
+        return None, set()
+    path = journal_path(output)
+    return path, recorded_outputs(path) if args.resume and path.exists() else set()
 
 
 def _open_journal(args: argparse.Namespace, suites, gains: Gains, cfg: SimConfig):

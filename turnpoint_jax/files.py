@@ -39,7 +39,10 @@ def atomic_write(
     if path.exists() and not force:
         raise FileExistsError(f"{path}: {exists}")
     # A ".tmp" suffix: no glob for the real suffix (a folder of worlds, say) picks up a half-written file.
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:  # name the file asked for, not the temporary one
+        raise OSError(e.errno, f"cannot write in its folder ({e.strerror})", str(path)) from None
     try:
         with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as f:
             write(f)
@@ -101,8 +104,14 @@ def read_json_file(path: str | os.PathLike, error: type[InputError], *, allow_co
     """Parse a JSON file strictly, turning every problem into one ``error(path, field, problem)``.
 
     Repeated keys are refused; with ``allow_constants=False`` so are ``NaN`` and ``Infinity`` literals.
+    So are a file name that is not valid UTF-8 and strings that are not valid Unicode (a lone surrogate
+    escape such as ``"\\ud800"``): the file's name and its strings go into reports and tables, which are
+    UTF-8.
     """
     source = str(path)
+    if not _is_unicode(source):
+        shown = source.encode("utf-8", "backslashreplace").decode("utf-8")
+        raise error(shown, "(file)", "the file name is not valid UTF-8; rename the file")
     try:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
@@ -111,7 +120,7 @@ def read_json_file(path: str | os.PathLike, error: type[InputError], *, allow_co
     if not allow_constants:
         hooks["parse_constant"] = _reject_constant
     try:
-        return json.loads(text, **hooks)
+        data = json.loads(text, **hooks)
     except json.JSONDecodeError as e:
         raise error(
             source, "(json)", f"malformed JSON at line {e.lineno}, column {e.colno}: {e.msg}"
@@ -124,3 +133,16 @@ def read_json_file(path: str | os.PathLike, error: type[InputError], *, allow_co
         raise error(source, "(json)", "nested too deeply") from None
     except ValueError as e:  # an integer literal beyond Python's digit limit for int conversion
         raise error(source, "(json)", f"unreadable number: {e}") from None
+    if not _is_unicode(json.dumps(data, ensure_ascii=False)):
+        problem = "a string holds a lone surrogate escape (such as \\ud800): not valid Unicode"
+        raise error(source, "(json)", problem)
+    return data
+
+
+def _is_unicode(text: str) -> bool:
+    """Whether ``text`` can be written as UTF-8 (it holds no lone surrogate)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True

@@ -9,7 +9,10 @@ while it runs: an append-only file of JSON lines,
   float width), so that resuming a different run is refused;
 - then one line per finished rollout ``{"i": INDEX, "result": {field: value, ...}}`` (every ``Result``
   field, floats written exactly) and one per finished shortest path ``{"i": INDEX, "shortest": M}``
-  (``Infinity`` for an unreachable goal).
+  (``Infinity`` for an unreachable goal);
+- at the end, one line ``{"output": PATH}`` (the absolute path) before each final output is written. An
+  output file that existed when the run began was refused without ``--force``, so a file at such a path
+  is this run's own; ``--resume`` may write it again, and refuses any other existing file.
 
 Lines are flushed and fsynced after every batch of finished worlds. A process killed at any moment, even
 by SIGKILL, leaves at most a torn last line, which is ignored (and cut off before appending). Resuming
@@ -96,23 +99,89 @@ def _float_dtype():
     return np.float64 if jax.config.jax_enable_x64 else np.float32
 
 
-def _leaf(value: Any) -> np.ndarray:
-    """Inverse of ``_plain``: the leaf with the dtype the rollout gives it."""
-    a = np.asarray(value)
-    if a.dtype == np.bool_:
-        return a
-    if np.issubdtype(a.dtype, np.integer):
-        return a.astype(np.int32)
-    return a.astype(_float_dtype())
+#: What each ``Result`` field holds in a journal line: "bool", "count" (an int >= 0), "float" (a number,
+#: infinity and NaN included) or "pose" (a list of three of them).
+_KINDS = {
+    "reached": "bool",
+    "collided": "bool",
+    "timed_out": "bool",
+    "time_to_goal": "float",
+    "steps": "count",
+    "path_length": "float",
+    "mean_speed": "float",
+    "min_clearance": "float",
+    "final_pose": "pose",
+    "turning_steps": "count",
+    "local_minimum_steps": "count",
+    "local_minima": "count",
+    "escapes": "count",
+    "turning_points": "count",
+}
+assert set(_KINDS) == set(Result._fields)
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _leaf(name: str, value: Any) -> np.ndarray:
+    """Inverse of ``_plain`` for field ``name``: the leaf with the dtype the rollout gives it.
+
+    Raises:
+        ValueError: the value is not of the field's kind (the message says which kind).
+    """
+    kind = _KINDS[name]
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError("expected true or false")
+        return np.asarray(value)
+    if kind == "count":
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2**31:
+            raise ValueError("expected a whole number from 0 to 2**31 - 1")
+        return np.asarray(value, np.int32)
+    if kind == "pose":
+        if not isinstance(value, list) or len(value) != 3 or not all(map(_is_number, value)):
+            raise ValueError("expected a list of 3 numbers")
+    elif not _is_number(value):
+        raise ValueError("expected a number")
+    return np.asarray(value, _float_dtype())
+
+
+def output_key(path: str | os.PathLike) -> str:
+    """How an output is named in an ``{"output": ...}`` line: its absolute, resolved path."""
+    return str(Path(path).resolve())
+
+
+def recorded_outputs(path: str | os.PathLike) -> set[str]:
+    """The outputs a journal's ``{"output": ...}`` lines name (``output_key`` form); empty without any.
+
+    A quick reading for the checks made before simulating: the lines are not validated here (resuming
+    does that, before anything is written).
+    """
+    found = set()
+    try:
+        lines = Path(path).read_bytes().split(b"\n")
+    except OSError:
+        return found
+    for raw in lines:
+        try:
+            record = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError):
+            continue
+        if isinstance(record, dict) and isinstance(record.get("output"), str):
+            found.add(record["output"])
+    return found
 
 
 class EvalJournal:
-    """An open journal (see the module docstring); ``results`` and ``lengths`` hold what it has saved."""
+    """An open journal (see the module docstring); ``results``, ``lengths`` and ``outputs`` hold what it
+    has saved."""
 
     def __init__(self, path: Path, fingerprint: str, worlds: int, *, resume: bool, force: bool):
         self.path = Path(path)
         self.results: dict[int, Result] = {}
         self.lengths: dict[int, float] = {}
+        self.outputs: set[str] = set()
         header = {"journal": MAGIC, "version": VERSION, "fingerprint": fingerprint, "worlds": worlds}
         if self.path.exists() and resume:
             keep = self._read(fingerprint, worlds)
@@ -171,6 +240,11 @@ class EvalJournal:
         return keep
 
     def _load(self, record: dict, number: int, worlds: int) -> None:
+        if "output" in record:
+            if set(record) != {"output"} or not isinstance(record["output"], str):
+                raise self._fail(f"line {number}: bad output record")
+            self.outputs.add(record["output"])
+            return
         i = record.get("i")
         if isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < worlds:
             raise self._fail(f"line {number}: bad world index {i!r}")
@@ -178,12 +252,23 @@ class EvalJournal:
             fields = record["result"]
             if not isinstance(fields, dict) or set(fields) != set(Result._fields):
                 raise self._fail(f"line {number}: result fields differ from this version's")
-            self.results[i] = Result(**{k: _leaf(fields[k]) for k in Result._fields})
+            leaves = {}
+            for k in Result._fields:
+                try:
+                    leaves[k] = _leaf(k, fields[k])
+                except (ValueError, OverflowError) as e:
+                    raise self._fail(f"line {number}: result field {k!r}: {e}") from None
+            self.results[i] = Result(**leaves)
         elif "shortest" in record:
             length = record["shortest"]
-            if isinstance(length, bool) or not isinstance(length, int | float) or math.isnan(length):
-                raise self._fail(f"line {number}: bad shortest path {length!r}")
-            self.lengths[i] = float(length)
+            try:
+                metres = float(length) if _is_number(length) else math.nan
+            except OverflowError:  # an integer beyond any float
+                metres = math.nan
+            if math.isnan(metres) or metres < 0:
+                shown = repr(length)[:40]
+                raise self._fail(f"line {number}: bad shortest path {shown} (expected a length >= 0)")
+            self.lengths[i] = metres
         else:
             raise self._fail(f"line {number}: neither a result nor a shortest path")
 
@@ -203,6 +288,15 @@ class EvalJournal:
         """Append a world's shortest path length [m] (inf: unreachable)."""
         self.lengths[i] = float(length)
         self._write({"i": int(i), "shortest": float(length)})
+
+    def add_output(self, path: str | os.PathLike) -> None:
+        """Record, durably, that the final output ``path`` is about to be written."""
+        key = output_key(path)
+        self.outputs.add(key)
+        if self._file.closed:  # closed after the rollouts (``close``): the journal is kept until the end
+            self._file = open(self.path, "a", encoding="utf-8")  # noqa: SIM115
+        self._write({"output": key})
+        self.commit()
 
     def commit(self) -> None:
         """Flush and fsync what was appended."""

@@ -30,6 +30,7 @@ from turnpoint_jax.world import COORDINATE_LIMIT, WorldError, WorldSpec
 PASSABLE = ".GS"  # ground, ground, swamp
 BLOCKED = "@OTW"  # out of bounds, out of bounds, trees, water
 DEFAULT_METRES_PER_CELL = 0.1  # [m]
+MIN_METRES_PER_CELL = 0.001  # [m] a smaller cell is finer than float32 holds a 1000 m world (about 0.1 mm)
 
 _ALLOWED = np.zeros(256, bool)
 _ALLOWED[np.frombuffer((PASSABLE + BLOCKED).encode(), np.uint8)] = True
@@ -337,6 +338,12 @@ def load_movingai(
             "(metres per cell)",
             f"a {width} x {height} map at {mpc:g} m per cell spans {max(width, height) * mpc:g} m, "
             f"beyond the world limit of {COORDINATE_LIMIT:g} m (worlds run in float32): use a smaller mpc",
+        )
+    if mpc < MIN_METRES_PER_CELL:
+        raise WorldError(
+            str(map_path),
+            "(metres per cell)",
+            f"{mpc:g} m per cell is below {MIN_METRES_PER_CELL:g} m (float32 worlds): use a larger mpc",
         )
     scenarios = load_scenarios(scen_path)
     chosen = scenarios[first:] if count is None else scenarios[first : first + count]

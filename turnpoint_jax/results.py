@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -254,6 +255,7 @@ def check_output_path(path: str | os.PathLike, *, force: bool) -> Path:
         FileExistsError: ``path`` exists and ``force`` is False.
         FileNotFoundError: its folder does not exist.
         IsADirectoryError: ``path`` is a folder.
+        PermissionError: no file can be made in its folder (tried with a temporary file, removed again).
     """
     path = Path(path)
     if path.is_dir():
@@ -263,6 +265,12 @@ def check_output_path(path: str | os.PathLike, *, force: bool) -> Path:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise FileNotFoundError(f"{path}: folder {str(parent)!r} does not exist")
+    try:  # the writer's own first step (files.atomic_write): a temporary file beside the output
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise PermissionError(f"{path}: cannot write in folder {str(parent)!r} ({e.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
     return path
 
 

@@ -635,11 +635,14 @@ def parse_settings(text: str) -> dict[str, float | None]:
       ``{field: value}`` for every margin field, for ``dataclasses.replace(cfg, **...)``.
 
     Raises:
-      ValueError: an unknown set or field, or a value that is not a finite number >= 0 or "off".
+      ValueError: an unknown set or field, or a value that is not a number from 0 to its limit or "off"
+        (``world.MAX_HORIZON`` seconds for ``minimum_patience``, ``world.COORDINATE_LIMIT`` metres or
+        metres per second for the others: they run in float32 and int32 step counts).
     """
     import math
 
     from turnpoint_jax.types import PAPER_SETTINGS, SETTINGS
+    from turnpoint_jax.world import COORDINATE_LIMIT, MAX_HORIZON
 
     name, *overrides = [part.strip() for part in text.split(",")]
     if name not in SETTINGS:
@@ -659,8 +662,9 @@ def parse_settings(text: str) -> dict[str, float | None]:
             value = float(raw)
         except ValueError:
             value = math.nan
-        if not math.isfinite(value) or value < 0.0:
+        limit = MAX_HORIZON if field == "minimum_patience" else COORDINATE_LIMIT
+        if not 0.0 <= value <= limit:  # False for NaN too
             unit = {"minimum_patience": "seconds", "turn_hold": "m/s"}.get(field, "metres")
-            raise ValueError(f"{field}: expected {unit} >= 0 or 'off', got {raw!r}")
+            raise ValueError(f"{field}: expected {unit} from 0 to {limit:g}, or 'off', got {raw!r}")
         values[field] = value
     return values

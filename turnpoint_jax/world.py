@@ -432,9 +432,15 @@ def _parse_meta(d: dict, source: str) -> dict:
     if not isinstance(meta, dict):
         raise WorldError(source, "meta", f"expected an object, got {_type_name(meta)}")
     try:
-        return json.loads(json.dumps(meta, allow_nan=False))
+        meta = json.loads(json.dumps(meta, allow_nan=False))
     except (TypeError, ValueError) as err:
         raise WorldError(source, "meta", f"not plain JSON: {err}") from None
+    if "barn_path_length_m" in meta:  # the BARN score divides by it (turnpoint_jax.barn.barn_score)
+        length = meta["barn_path_length_m"]
+        if isinstance(length, bool) or not isinstance(length, int | float) or not 0 < length <= 1e6:
+            problem = f"must be a length in metres > 0, got {repr(length)[:40]}"
+            raise WorldError(source, "meta.barn_path_length_m", problem)
+    return meta
 
 
 def _parse_description(d: dict, source: str) -> str:

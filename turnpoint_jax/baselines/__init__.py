@@ -33,7 +33,7 @@ from turnpoint_jax.baselines.cvm import CVMParams
 from turnpoint_jax.baselines.dwa import DWAParams
 from turnpoint_jax.baselines.vfh import VFHParams
 from turnpoint_jax.files import read_json_file
-from turnpoint_jax.gains_io import DEFAULT_GAINS, GainsError, load_gains
+from turnpoint_jax.gains_io import DEFAULT_GAINS, GAIN_LIMIT, GainsError, load_gains
 from turnpoint_jax.types import PLANNERS, Gains, Scan, SimConfig
 
 __all__ = [
@@ -160,12 +160,17 @@ def params_from_dict(name: str, d: Any, source: str = "<dict>") -> NamedTuple:
     for key, raw in d.items():
         if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
             raise GainsError(source, key, f"expected a number, got {type(raw).__name__}")
-        x = float(raw)
+        try:
+            x = float(raw)
+        except OverflowError:
+            raise GainsError(source, key, "number is too large to be finite") from None
         if not math.isfinite(x):
             raise GainsError(source, key, f"must be finite, got {x}")
         low, strict = _BOUNDS[name][key]
         if x < low or (strict and x == low):
             raise GainsError(source, key, f"must be {'>' if strict else '>='} {low:g}, got {x:g}")
+        if x > GAIN_LIMIT:  # the parameters run in float32, as the gains do
+            raise GainsError(source, key, f"must be <= {GAIN_LIMIT:g} (float32 arithmetic), got {x:g}")
         values[key] = x
     return kind(*(jnp.asarray(values[k], jnp.float32) for k in fields))
 
