@@ -16,13 +16,19 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 from pathlib import Path
 from typing import TextIO
 
 from optimise.tune import METHODS, OUTPUT_FILES, Hyper
-from turnpoint_jax.cli import _max_time, _positive_int  # the same checks as every other command
+from turnpoint_jax.cli import (  # the same checks as every other command
+    _max_time,
+    _positive_int,
+    _positive_int_up_to,
+)
 
 _DEFAULTS = Hyper()
+MAX_POPULATION = 10_000  # candidates per step at most: each is a rollout of every world of the minibatch
 
 
 def _seed(text: str) -> int:
@@ -121,10 +127,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--population",
-        type=_positive_int,
+        type=_positive_int_up_to(MAX_POPULATION),
         default=_DEFAULTS.population,
         metavar="P",
-        help=f"cmaes/random: candidates per step ({_DEFAULTS.population})",
+        help=f"cmaes/random: candidates per step ({_DEFAULTS.population}; <= {MAX_POPULATION:,})",
     )
     p.add_argument(
         "--val-every",
@@ -149,6 +155,23 @@ class TuneError(ValueError):
 
 def _cli_error(message: str) -> Exception:
     return TuneError(message)
+
+
+def _check_out(out: str) -> None:
+    """Refuse an ``--out`` that is a file, or under which no folder can be made (missing folders are
+    made, as in ``mkdir -p``)."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise _cli_error(f"--out {out}: exists and is not a folder")
+    base = path
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise _cli_error(f"--out {out}: {base} is not a folder")
+    try:
+        Path(tempfile.mkdtemp(prefix=".turnpoint-tune-check-", dir=base)).rmdir()
+    except OSError as e:
+        raise _cli_error(f"--out {out}: cannot make folders in {base} ({e.strerror})") from None
 
 
 def _prepare_folder(folder: Path, *, resume: bool, force: bool) -> None:
@@ -188,6 +211,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
     from optimise.tune import RunError, RunSettings, Tuner
     from turnpoint_jax.gains_io import load_gains
 
+    _check_out(args.out)
     folder = Path(args.out) / args.method
     start = load_gains(args.gains)
     try:

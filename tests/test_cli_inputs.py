@@ -81,3 +81,162 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
     code, err = call(["eval", room(tmp_path), "--plot", str(png), "--max-time", "2", "--no-shortest"], capsys)
     assert code == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# Options with limits, checked before any work: one line, exit status 2.
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["bench", "--beams", "10001"],
+            "argument --beams: expected a positive integer up to 10,000, got '10001'",
+        ),
+        (["bench", "--boxes", "1000000000000"], "argument --boxes: expected a positive integer up to 1,000"),
+        (
+            ["bench", "--cpu-devices", "100000"],
+            "argument --cpu-devices: expected a positive integer up to 256",
+        ),
+        (["bench", "--worlds", "1000001"], "argument --worlds: expected a positive integer up to 1,000,000"),
+        (["demo", "--worlds", "100000000"], "argument --worlds: expected a positive integer up to 1,000,000"),
+        (
+            [
+                "tune",
+                "--train",
+                "random:2",
+                "--val",
+                "random:1",
+                "--steps",
+                "1",
+                "--method",
+                "cmaes",
+                "--population",
+                "10001",
+            ],
+            "argument --population: expected a positive integer up to 10,000",
+        ),
+        (["run", ""], "'': (argument): an empty world argument"),
+        (["eval", " "], "' ': (argument): an empty world argument"),
+        (
+            ["field", "builtin:paper/paper_1a", "--plot", "f.png", "--fields", "arrival,arrival"],
+            "given twice",
+        ),
+        (
+            ["field", "builtin:paper/paper_1a", "--plot", "f.png", "--resolution", "1e300"],
+            "--resolution: 1e+300 m is larger than the world (paper_1a)",
+        ),
+        (
+            ["eval", "random:2", "--settings", "default,side_guard=0.1,side_guard=0.2"],
+            "side_guard given twice",
+        ),
+    ],
+    ids=[
+        "bench-beams",
+        "bench-boxes",
+        "bench-cpu-devices",
+        "bench-worlds",
+        "demo-worlds",
+        "tune-population",
+        "run-empty",
+        "eval-blank",
+        "field-twice",
+        "field-resolution",
+        "settings-twice",
+    ],  # fmt: skip
+)
+def test_an_option_beyond_its_limit_is_refused_before_any_work(tmp_path, capsys, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    code, err = call(argv, capsys)
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert message in err, err
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+@pytest.mark.parametrize("out", [".", "", "..", "sub/.."])
+def test_demo_refuses_the_current_folder_and_those_above_it(tmp_path, capsys, monkeypatch, out):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "keep.txt").write_text("kept")
+    code, err = call(["demo", "--out", out, "--force", "--worlds", "4"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert "is the current folder or one above it" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt", "sub"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["demo", "--out", "/proc/demo", "--worlds", "4"], "/proc/demo: cannot write in folder '/proc'"),
+        (
+            ["tune", "--train", "random:2", "--val", "random:1", "--steps", "1", "--out", "/proc/t"],
+            "--out /proc/t: cannot make folders in /proc",
+        ),
+        (["eval", "random:2", "--json", "/proc/r.json"], "/proc/r.json: cannot write in folder '/proc'"),
+    ],
+    ids=["demo", "tune", "eval"],  # fmt: skip
+)
+def test_an_output_folder_where_nothing_can_be_made_is_named(capsys, argv, message):
+    if not Path("/proc").is_dir():
+        pytest.skip("no /proc here")
+    code, err = call(argv, capsys)
+    assert code == 2 and err.count("\n") == 1 and message in err, err
+
+
+def test_tune_out_that_is_a_file_is_named(tmp_path, capsys):
+    out = tmp_path / "exists.json"
+    out.write_text("{}")
+    argv = ["tune", "--train", "random:2", "--val", "random:1", "--steps", "1"]
+    code, err = call([*argv, "--out", str(out)], capsys)
+    assert code == 2 and f"--out {out}: exists and is not a folder" in err, err
+    code, err = call([*argv, "--out", str(out / "sub")], capsys)
+    assert code == 2 and f"--out {out / 'sub'}: {out} is not a folder" in err, err
+    assert out.read_text() == "{}"
+
+
+def test_a_bad_presets_folder_variable_is_named(tmp_path, capsys, monkeypatch):
+    for value in (str(tmp_path / "missing"), __file__):
+        monkeypatch.setenv("TURNPOINT_PRESETS", value)
+        code, err = call(["gains"], capsys)
+        assert (
+            code == 2
+            and err
+            == f"turnpoint: error: $TURNPOINT_PRESETS: (folder): {value}: not a folder of preset files\n"
+        )
+
+
+def test_pgf_is_refused_without_its_latex_engine(monkeypatch):
+    import shutil
+
+    from turnpoint_jax import plotting
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert "pgf" not in plotting.supported_formats() and "png" in plotting.supported_formats()
+    with pytest.raises(ValueError, match="unsupported image type 'pgf'"):
+        plotting.check_plot_path("figure.pgf")
+    monkeypatch.setattr(shutil, "which", lambda name: f"/usr/bin/{name}")
+    assert "pgf" in plotting.supported_formats()
+
+
+@pytest.mark.parametrize(
+    ("env", "message"),
+    [
+        ({"JAX_NUM_PROCESSES": "abc"}, "$JAX_NUM_PROCESSES: expected a whole number >= 1, got 'abc'"),
+        ({"JAX_NUM_PROCESSES": "0"}, "$JAX_NUM_PROCESSES: expected a whole number >= 1, got '0'"),
+        ({"JAX_PROCESS_ID": "-1"}, "$JAX_PROCESS_ID: expected a whole number >= 0, got '-1'"),
+        ({"JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": "5"}, "process id 5 must be below the process count 2"),
+        ({"JAX_NUM_PROCESSES": "1", "JAX_PROCESS_ID": "5"}, "process id 5 must be below the process count 1"),
+        ({"JAX_PROCESS_ID": "3"}, "process id 3 given for a single process"),
+    ],
+    ids=["count-not-a-number", "count-zero", "id-negative", "id-too-large", "id-of-one", "id-alone"],
+)
+def test_bad_process_variables_are_named_before_anything_starts(monkeypatch, env, message):
+    from turnpoint_jax.sharding import initialize
+
+    for name in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID"):
+        monkeypatch.delenv(name, raising=False)
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    with pytest.raises(ValueError) as info:
+        initialize()
+    assert str(info.value).startswith(message)

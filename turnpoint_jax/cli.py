@@ -52,7 +52,7 @@ from turnpoint_jax.gains_io import (
     gains_to_dict,
     load_gains,
 )
-from turnpoint_jax.generators import SpecError
+from turnpoint_jax.generators import MAX_COUNT, SpecError
 from turnpoint_jax.presets import (
     find_preset,
     is_preset_file,
@@ -72,6 +72,7 @@ from turnpoint_jax.results import (
     write_json_atomic,
     write_text_atomic,
 )
+from turnpoint_jax.sharding import MAX_CPU_DEVICES
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.turning_point import parse_settings
 from turnpoint_jax.types import PLANNERS, Gains, SimConfig
@@ -120,6 +121,19 @@ def _positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def _positive_int_up_to(limit: int):
+    """An argument type: a positive integer of at most ``limit`` (beyond it a run would not fit in memory
+    or time on any machine; the limits are in the option's help)."""
+
+    def parse(text: str) -> int:
+        value = _positive_int(text)
+        if value > limit:
+            raise argparse.ArgumentTypeError(f"expected a positive integer up to {limit:,}, got {text!r}")
+        return value
+
+    return parse
 
 
 def _nonnegative_int(text: str) -> int:
@@ -424,10 +438,11 @@ def _demo_parser(sub) -> None:
     )
     p.add_argument(
         "--worlds",
-        type=_positive_int,
+        type=_positive_int_up_to(MAX_COUNT),
         default=DEMO_WORLDS,
         metavar="N",
-        help=f"size of the generated suite, split over its four generators (default: {DEMO_WORLDS})",
+        help=f"size of the generated suite, split over its four generators (default: {DEMO_WORLDS}; "
+        f"<= {MAX_COUNT:,})",
     )
     p.add_argument(
         "--planners",
@@ -512,6 +527,9 @@ def _field_names(text: str) -> tuple[str, ...]:
     unknown = [n for n in names if n not in FIELD_TITLES]
     if unknown or not names:
         raise argparse.ArgumentTypeError(f"expected names from {', '.join(FIELD_TITLES)}, got {text!r}")
+    twice = [n for i, n in enumerate(names) if n in names[:i]]
+    if twice:
+        raise argparse.ArgumentTypeError(f"{twice[0]!r} given twice in {text!r}")
     return names
 
 
@@ -699,6 +717,9 @@ def cmd_field(args: argparse.Namespace, out: TextIO) -> int:
     gains = load_gains(args.gains)
     _check_outputs(args.force, None, args.plot)
     _, gains = world_setting(spec, SimConfig(), gains)  # a world's robot profile sets Vmax (BARN)
+    x0, y0, x1, y1 = spec.bounds
+    if args.resolution > max(x1 - x0, y1 - y0):
+        raise CliError(f"--resolution: {args.resolution:g} m is larger than the world ({spec.name})")
     fields = args.fields
     if fields is not None and "turning" in fields and args.turning_point is None:
         raise CliError("--fields turning needs --turning-point X,Y")
@@ -1016,11 +1037,21 @@ def _bench_parser(sub) -> None:
 
     d = BenchOptions()
     p = sub.add_parser("bench", help="throughput of the raycast, the step and the gradient, against numpy")
-    p.add_argument("--worlds", type=_positive_int, default=d.worlds, metavar="N", help="batch of worlds")
-    p.add_argument("--steps", type=_positive_int, default=d.steps, metavar="T", help="steps of the rollouts")
-    p.add_argument("--beams", type=_positive_int, default=d.beams, metavar="K", help="beams per scan")
-    p.add_argument("--boxes", type=_positive_int, default=d.boxes, metavar="B", help="boxes per room")
-    p.add_argument("--repeats", type=_positive_int, default=d.repeats, metavar="R", help="timed calls")
+
+    def option(flag: str, limit: int, default: int, metavar: str, what: str) -> None:
+        p.add_argument(
+            flag,
+            type=_positive_int_up_to(limit),
+            default=default,
+            metavar=metavar,
+            help=f"{what} (<= {limit:,})",
+        )
+
+    option("--worlds", MAX_COUNT, d.worlds, "N", "batch of worlds")
+    option("--steps", 100_000, d.steps, "T", "steps of the rollouts")
+    option("--beams", 10_000, d.beams, "K", "beams per scan")
+    option("--boxes", 1_000, d.boxes, "B", "boxes per room")
+    option("--repeats", 1_000, d.repeats, "R", "timed calls")
     p.add_argument(
         "--planners",
         nargs="+",
@@ -1029,7 +1060,11 @@ def _bench_parser(sub) -> None:
         help="planners to time (tps, vfh, cvm, dwa; default: all)",
     )
     p.add_argument(
-        "--cpu-devices", type=_positive_int, default=None, metavar="N", help="split the CPU into N devices"
+        "--cpu-devices",
+        type=_positive_int_up_to(MAX_CPU_DEVICES),
+        default=None,
+        metavar="N",
+        help=f"split the CPU into N devices (<= {MAX_CPU_DEVICES})",
     )
     p.add_argument(
         "--skip", nargs="+", default=[], metavar="SECTION", help="early-exit, gradient, numpy, planners"
@@ -1126,7 +1161,10 @@ def _os_message(e: OSError) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
-    parser = build_parser()
+    try:
+        parser = build_parser()  # its help lists the presets: a bad $TURNPOINT_PRESETS shows here
+    except GainsError as e:
+        return _error(str(e))
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
         argv = ["demo", *argv]  # options without a command are the demo's

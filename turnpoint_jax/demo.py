@@ -82,17 +82,24 @@ def choose_folder(out: str | None, *, force: bool) -> Path:
     """The destination folder: ``out`` (existing only with ``force``), else the first free default name."""
     if out is not None:
         path = Path(out)
+        here = Path.cwd().resolve()
+        if path.resolve() == here or path.resolve() in here.parents:
+            raise DemoError(f"{out!r}: is the current folder or one above it (name a folder of its own)")
         if path.exists() and not path.is_dir():
             raise DemoError(f"{out}: exists and is not a folder")
         if path.exists() and any(path.iterdir()) and not force:
             raise DemoError(f"{out}: folder exists and is not empty (use --force to replace it)")
         if not path.parent.is_dir():
             raise DemoError(f"{out}: parent folder {path.parent} does not exist")
-        return path
-    path, n = Path(DEFAULT_FOLDER), 1
-    while path.exists():
-        n += 1
-        path = Path(f"{DEFAULT_FOLDER}-{n}")
+    else:
+        path, n = Path(DEFAULT_FOLDER), 1
+        while path.exists():
+            n += 1
+            path = Path(f"{DEFAULT_FOLDER}-{n}")
+    try:  # the results are made in a staging folder beside the destination (run_demo)
+        Path(tempfile.mkdtemp(prefix=f".{path.name}.check-", dir=path.parent)).rmdir()
+    except OSError as e:
+        raise DemoError(f"{path}: cannot write in folder {str(path.parent)!r} ({e.strerror})") from None
     return path
 
 

@@ -91,8 +91,19 @@ def styled(build):
 
 
 def supported_formats() -> set[str]:
-    """File suffixes (without the dot) that ``plot_rollout`` can write."""
-    return set(FigureCanvasAgg(Figure()).get_supported_filetypes())
+    """File suffixes (without the dot) that ``plot_rollout`` can write.
+
+    PGF is left out where its LaTeX engine (matplotlib's ``pgf.texsystem``, xelatex by default) is not on
+    the PATH: matplotlib would fail only once the figure is drawn, after the work.
+    """
+    import shutil
+
+    import matplotlib
+
+    formats = set(FigureCanvasAgg(Figure()).get_supported_filetypes())
+    if shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
+        formats.discard("pgf")
+    return formats
 
 
 def check_plot_path(path: str | os.PathLike) -> str:

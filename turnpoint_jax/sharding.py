@@ -30,6 +30,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 WORLD_AXIS = "world"  # name of the mesh axis the world batch is split over
 
 
+MAX_CPU_DEVICES = 256  # host devices at most: XLA starts one thread pool per device
+
+
 def cpu_devices(count: int) -> None:
     """Split the host CPU into ``count`` JAX devices; effective only before JAX's backends start.
 
@@ -137,21 +140,42 @@ def initialize(
 
     Returns:
       True if this call started a multi-process run.
+
+    Raises:
+      ValueError: a variable that is not a whole number in range, or a process id not below the count
+        (the message names the variable or the argument).
     """
     coordinator = coordinator or os.environ.get("JAX_COORDINATOR_ADDRESS") or None
-    if num_processes is None and os.environ.get("JAX_NUM_PROCESSES"):
-        num_processes = int(os.environ["JAX_NUM_PROCESSES"])
-    if process_id is None and os.environ.get("JAX_PROCESS_ID"):
-        process_id = int(os.environ["JAX_PROCESS_ID"])
-    if coordinator is None and num_processes in (None, 1):
-        return False
-    if num_processes == 1:
+    if num_processes is None:
+        num_processes = _env_int("JAX_NUM_PROCESSES", 1)
+    if process_id is None:
+        process_id = _env_int("JAX_PROCESS_ID", 0)
+    if num_processes is not None and process_id is not None and process_id >= num_processes:
+        raise ValueError(f"process id {process_id} must be below the process count {num_processes}")
+    single = num_processes == 1 or (coordinator is None and num_processes is None)
+    if single and process_id not in (None, 0):
+        raise ValueError(f"process id {process_id} given for a single process (set the process count too)")
+    if single:
         return False
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(
         coordinator_address=coordinator, num_processes=num_processes, process_id=process_id
     )
     return True
+
+
+def _env_int(name: str, low: int) -> int | None:
+    """The whole number >= ``low`` in environment variable ``name``; None where it is unset or empty."""
+    text = os.environ.get(name, "").strip()
+    if not text:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise ValueError(f"${name}: expected a whole number >= {low}, got {text!r}") from None
+    if value < low:
+        raise ValueError(f"${name}: expected a whole number >= {low}, got {text!r}")
+    return value
 
 
 def process_share(n: int, process_id: int | None = None, num_processes: int | None = None) -> list[int]:

@@ -34,7 +34,8 @@ def data_folder(arg: str, data_dir: str | os.PathLike | None) -> Path:
     path = Path(folder)
     if not path.is_dir():
         problem = "is not a folder" if path.exists() else "does not exist"
-        raise WorldError(arg, "data", f"data folder {str(path)!r} {problem}")
+        where = "--data" if data_dir is not None else f"${DATA_ENV}"
+        raise WorldError(arg, "data", f"data folder {str(path)!r} ({where}) {problem}")
     return path
 
 
@@ -111,6 +112,8 @@ def resolve_suite(
     """
     from turnpoint_jax.barn import BARN_SPLITS
 
+    if not arg.strip():  # a path would read it as the current folder
+        raise WorldError(repr(arg), "(argument)", "an empty world argument (name a file, folder or suite)")
     if arg.startswith(BUILTIN_PREFIX) and "/" in arg:
         specs = expand_world_args([_builtin_world(arg)], skipped=skipped)
     elif arg.startswith("barn:"):

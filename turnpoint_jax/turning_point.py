@@ -648,12 +648,16 @@ def parse_settings(text: str) -> dict[str, float | None]:
     if name not in SETTINGS:
         raise ValueError(f"unknown settings {name!r} (known: {', '.join(SETTINGS)})")
     values = dict(SETTINGS[name])
+    given = set()
     for item in overrides:
         field, sep, raw = item.partition("=")
         field = field.strip()
         if not sep or field not in PAPER_SETTINGS:
             known = ", ".join(PAPER_SETTINGS)
             raise ValueError(f"expected FIELD=VALUE with FIELD one of {known}, got {item!r}")
+        if field in given:
+            raise ValueError(f"{field} given twice")
+        given.add(field)
         raw = raw.strip()
         if raw == "off":
             values[field] = PAPER_SETTINGS[field]

@@ -90,10 +90,16 @@ class Preset:
 
 
 def preset_folder(folder: str | os.PathLike | None = None) -> Path:
-    """The folder of preset files: ``folder``, else ``$TURNPOINT_PRESETS``, else the packaged one."""
+    """The folder of preset files: ``folder``, else ``$TURNPOINT_PRESETS``, else the packaged one.
+
+    Raises:
+        GainsError: ``$TURNPOINT_PRESETS`` is set to something that is not a folder.
+    """
     if folder is not None:
         return Path(folder)
     env = os.environ.get(PRESETS_ENV)
+    if env and not Path(env).is_dir():
+        raise GainsError(f"${PRESETS_ENV}", "(folder)", f"{env}: not a folder of preset files")
     return Path(env) if env else PACKAGED_FOLDER
 
 
