@@ -16,7 +16,6 @@ import argparse
 import json
 import math
 import sys
-import tempfile
 from pathlib import Path
 from typing import TextIO
 
@@ -26,6 +25,7 @@ from turnpoint_jax.cli import (  # the same checks as every other command
     _positive_int,
     _positive_int_up_to,
 )
+from turnpoint_jax.files import check_writable
 
 _DEFAULTS = Hyper()
 MAX_POPULATION = 10_000  # candidates per step at most: each is a rollout of every world of the minibatch
@@ -169,7 +169,7 @@ def _check_out(out: str) -> None:
     if not base.is_dir():
         raise _cli_error(f"--out {out}: {base} is not a folder")
     try:
-        Path(tempfile.mkdtemp(prefix=".turnpoint-tune-check-", dir=base)).rmdir()
+        check_writable(base)
     except OSError as e:
         raise _cli_error(f"--out {out}: cannot make folders in {base} ({e.strerror})") from None
 

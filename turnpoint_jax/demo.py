@@ -31,6 +31,7 @@ import jax
 import numpy as np
 
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, evaluate, world_setting
+from turnpoint_jax.files import check_writable
 from turnpoint_jax.results import (
     outcome,
     suite_table,
@@ -97,7 +98,7 @@ def choose_folder(out: str | None, *, force: bool) -> Path:
             n += 1
             path = Path(f"{DEFAULT_FOLDER}-{n}")
     try:  # the results are made in a staging folder beside the destination (run_demo)
-        Path(tempfile.mkdtemp(prefix=f".{path.name}.check-", dir=path.parent)).rmdir()
+        check_writable(path.parent)
     except OSError as e:
         raise DemoError(f"{path}: cannot write in folder {str(path.parent)!r} ({e.strerror})") from None
     return path

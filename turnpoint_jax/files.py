@@ -55,6 +55,17 @@ def atomic_write(
         raise
 
 
+def check_writable(folder: str | os.PathLike) -> None:
+    """Make and remove a temporary file in ``folder``: what writing an output there does first.
+
+    Raises:
+        OSError: no file can be made there (its ``strerror`` says why).
+    """
+    fd, probe = tempfile.mkstemp(dir=folder, prefix=".turnpoint-check-", suffix=".tmp")
+    os.close(fd)
+    os.unlink(probe)
+
+
 def atomic_write_text(path: str | os.PathLike, text: str, **kwargs: Any) -> None:
     """``atomic_write`` of a text."""
     atomic_write(path, lambda f: f.write(text), **kwargs)

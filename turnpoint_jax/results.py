@@ -11,14 +11,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from turnpoint_jax.files import atomic_write_text
+from turnpoint_jax.files import atomic_write_text, check_writable
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
@@ -265,12 +264,10 @@ def check_output_path(path: str | os.PathLike, *, force: bool) -> Path:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise FileNotFoundError(f"{path}: folder {str(parent)!r} does not exist")
-    try:  # the writer's own first step (files.atomic_write): a temporary file beside the output
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        check_writable(parent)
     except OSError as e:
         raise PermissionError(f"{path}: cannot write in folder {str(parent)!r} ({e.strerror})") from None
-    os.close(fd)
-    os.unlink(probe)
     return path
 
 
