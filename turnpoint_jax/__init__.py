@@ -2,15 +2,16 @@
 
 from turnpoint_jax import control, velocity
 from turnpoint_jax.evaluate import Suite, evaluate
-from turnpoint_jax.rollout import rollout, simulate, step
+from turnpoint_jax.rollout import init_state, rollout, simulate, step
 from turnpoint_jax.shortest_path import shortest_path_length
-from turnpoint_jax.types import Gains, Result, SimConfig, StepRecord, World
+from turnpoint_jax.types import Gains, Result, SimConfig, SimState, StepRecord, World
 from turnpoint_jax.world import WorldError, WorldSpec, load_world, pack_worlds, to_world
 
 __all__ = [
     "Gains",
     "Result",
     "SimConfig",
+    "SimState",
     "StepRecord",
     "Suite",
     "World",
@@ -18,6 +19,7 @@ __all__ = [
     "WorldSpec",
     "control",
     "evaluate",
+    "init_state",
     "load_world",
     "pack_worlds",
     "rollout",

@@ -270,7 +270,18 @@ def evaluate(
       ("params" instead of "gains" for a baseline planner, ``cfg.planner``),
       where ``summary`` and each row keep the core eval schema and nothing depends on the machine's speed;
       and ``{"seconds", "worlds_per_s", "world_steps_per_s"}`` of this run (compilation included).
+
+    Raises:
+      TypeError: an item of ``suites`` that is not a ``Suite`` (wrap bare worlds as
+        ``Suite("label", tuple(specs))``).
+      ValueError: a suite without worlds (it would have no statistics).
     """
+    for suite in suites:
+        if not isinstance(suite, Suite):
+            kind = type(suite).__name__
+            raise TypeError(f"evaluate takes Suite items (a label and its worlds), got {kind}")
+        if not suite.specs:
+            raise ValueError(f"suite {suite.label!r} has no worlds")
     entries = [(suite.label, spec) for suite in suites for spec in suite.specs]
     settings: dict[tuple, list[int]] = {}
     for i, (_, spec) in enumerate(entries):

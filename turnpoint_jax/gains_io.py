@@ -86,6 +86,13 @@ def _type_name(value: Any) -> str:
     return type(value).__name__
 
 
+def scalar_item(raw: Any) -> Any:
+    """A 0-d array (numpy or JAX, as ``Gains._asdict()`` holds) as its Python number; anything else as is."""
+    if getattr(raw, "shape", None) == () and hasattr(raw, "dtype"):
+        return np.asarray(raw).item()
+    return raw
+
+
 def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
     """Validate a gains object and build ``Gains`` (float32 scalars).
 
@@ -106,6 +113,7 @@ def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
     values: dict[str, float] = {}
     for key in fields:
         raw = d[key]
+        raw = scalar_item(raw)
         if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
             raise GainsError(source, key, f"expected a number, got {_type_name(raw)}")
         try:

@@ -17,10 +17,11 @@ within ``START_GOAL_CLEARANCE`` (0.6 m) of the start or the goal.
 
 Kinds (``describe_generators()`` lists every parameter with its default):
 
-- ``random``: convex polygons (3-7 vertices, 0.2-1.0 m across) and discs (radius 0.1-0.5 m), not
-  overlapping, in a 10 m x 8 m room up to an area ``density``; start near the left wall, goal near
-  the right. By default the obstacles keep clear of a hidden random route (start, 2 via points,
-  goal), so dense rooms (up to ``density=0.25``) stay passable without endless redraws.
+- ``random``: convex polygons (3-7 vertices on a circle 0.2-1.0 m across, squashed by up to half) and
+  discs (radius 0.1-0.5 m), not overlapping, in a 10 m x 8 m room up to an area ``density``; start
+  near the left wall, goal near the right. By default the obstacles keep clear of a hidden random
+  route (start, 2 via points, goal), so dense rooms (up to ``density=0.25``) stay passable without
+  endless redraws.
 - ``utrap``: a U-shaped trap across the start-goal line, open toward the start, of random size,
   orientation and offset, in thin walls or 0.1 m polygons; optional clutter.
 - ``gaps``: a wall across the room with a gap narrower than the robot on the start-goal line and a
@@ -1134,7 +1135,8 @@ GENERATORS: dict[str, Generator] = {
                 *_room(10.0, 8.0),
                 *_COMMON,
             ),
-            "convex polygons (3-7 vertices, 0.2-1.0 m across) and discs (radius 0.1-0.5 m), not "
+            "convex polygons (3-7 vertices on a circle 0.2-1.0 m across, squashed by up to half) and discs "
+            "(radius 0.1-0.5 m), not "
             "overlapping, at least 0.6 m from the start (x 0.6-1.6 m from the west wall) and the goal "
             "(0.6-1.6 m from the east wall), until their area reaches density",
         ),

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from pathlib import Path
 
@@ -322,7 +323,7 @@ def load_movingai(
     for name, value, allow_none in (("first", first, False), ("count", count, True)):
         if value is None and allow_none:
             continue
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
             raise ValueError(f"{name} must be an int >= 0{' or None' if allow_none else ''}, got {value!r}")
     radius = mpc if goal_radius is None else float(goal_radius)
     if not (math.isfinite(radius) and radius > 0.0):

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from turnpoint_jax.baselines import command as baseline_command
+from turnpoint_jax.baselines import params_type
 from turnpoint_jax.control import control_law, lyapunov, tracking_error
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.geometry import safe_atan2, safe_norm
@@ -383,9 +384,22 @@ def simulate(
     Returns:
       (results, records): batched ``Result`` (B,), and with ``cfg.record`` the per-step ``StepRecord``
       (B, T, ...); otherwise None.
+
+    Raises:
+      ValueError: ``worlds`` is one world, not a batch (``pack_worlds``), or batched gains do not have
+        the batch's leading axis.
+      TypeError: ``gains`` are not the parameters of ``cfg.planner``.
     """
     cfg = SimConfig() if cfg is None else cfg
+    if jnp.ndim(worlds.start) != 2:
+        shape = jnp.shape(worlds.start)
+        raise ValueError(f"simulate takes a batch of worlds (pack_worlds); its start has shape {shape}")
     batch = worlds.start.shape[0]
+    kind = params_type(cfg.planner)
+    if not isinstance(gains, kind):
+        raise TypeError(f"planner {cfg.planner!r} takes {kind.__name__}, got {type(gains).__name__}")
+    if gains_batched and any(jnp.shape(g)[:1] != (batch,) for g in gains):
+        raise ValueError(f"gains_batched: every gain needs a leading axis of the batch's {batch} worlds")
     if keys is None:
         keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))
     gains = jax.tree.map(lambda g: jnp.asarray(g, worlds.start.dtype), gains)

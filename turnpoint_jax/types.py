@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import NamedTuple
 
 import jax.numpy as jnp
@@ -104,6 +105,19 @@ MAX_SEGMENT_TRIES = 31
 PLANNERS = ("tps", "vfh", "cvm", "dwa")
 
 
+#: ``SimConfig``'s whole-number fields and their least values.
+_INT_FIELDS = {
+    "num_beams": 1,
+    "split_iterations": 0,
+    "max_corners": 1,
+    "max_segment_tries": 1,
+    "path_test_iterations": 0,
+    "chunk_steps": 1,
+}
+#: ``SimConfig``'s fields that must be finite and positive.
+_POSITIVE_FIELDS = ("fov", "max_range", "radius", "w_max", "a_max", "alpha_max", "dt", "max_time")
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class SimConfig:
     """Static configuration: sizes, switches and the robot's fixed limits (hashable, never traced).
@@ -151,6 +165,17 @@ class SimConfig:
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r} (known: {', '.join(PLANNERS)})")
+        # Sizes set array shapes and loop counts: whole numbers (numpy's too), at least 1 (0 for rounds).
+        for name, low in _INT_FIELDS.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+                raise ValueError(f"{name}: expected a whole number >= {low}, got {value!r}")
+        for name in _POSITIVE_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 < value < math.inf:
+                raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
+        if not 1 <= self.num_steps < 2**31:  # the step counter is an int32
+            raise ValueError(f"max_time: {self.max_time!r} s at dt {self.dt!r} s is {self.num_steps} steps")
         if not 1 <= self.max_segment_tries <= MAX_SEGMENT_TRIES:
             # B1 holds one bit per tried candidate in an int32 (turning_point.passages_too_narrow).
             tries = self.max_segment_tries
@@ -233,7 +258,7 @@ class SimState(NamedTuple):
     done: Array  # () bool
     reached: Array  # () bool
     collided: Array  # () bool
-    time_to_goal: Array  # () [s] (max_time until reached)
+    time_to_goal: Array  # () [s] time when the rollout ended: arrival, collision or num_steps * dt
     path_length: Array  # () [m]
     min_clearance: Array  # () [m] smallest distance between the robot's disc and an obstacle
     turning_steps: Array  # () int32 steps spent in turning mode
@@ -267,7 +292,7 @@ class Result(NamedTuple):
     reached: Array  # () bool
     collided: Array  # () bool
     timed_out: Array  # () bool
-    time_to_goal: Array  # () [s], max_time unless reached
+    time_to_goal: Array  # () [s] time when the rollout ended: arrival, collision or num_steps * dt
     steps: Array  # () int32 control steps run (until reached, collided or out of time)
     path_length: Array  # () [m]
     mean_speed: Array  # () [m/s] path length over time driven

@@ -646,9 +646,9 @@ def save_world(spec: WorldSpec, path: str | os.PathLike, *, force: bool = False)
 def _capacity(requested: int | None, needed: int, what: str) -> int:
     if requested is None:
         return max(1, needed)
-    if isinstance(requested, bool) or not isinstance(requested, int) or requested < 1:
+    if isinstance(requested, bool) or not isinstance(requested, numbers.Integral) or requested < 1:
         raise ValueError(f"{what}_capacity must be a positive int, got {requested!r}")
-    return requested
+    return int(requested)
 
 
 def _padded(spec: WorldSpec, segment_capacity: int, circle_capacity: int) -> dict[str, np.ndarray]:
@@ -726,11 +726,16 @@ def pack_worlds(
 
     Raises:
         ValueError: ``specs`` is empty.
+        TypeError: an item is not a ``WorldSpec`` (a dict is read by ``world_from_dict`` first).
         WorldError: a world has more segments or circles than a given capacity.
     """
     specs = list(specs)
     if not specs:
         raise ValueError("pack_worlds needs at least one world")
+    for spec in specs:
+        if not isinstance(spec, WorldSpec):
+            kind = type(spec).__name__
+            raise TypeError(f"pack_worlds takes WorldSpec items (world_from_dict reads a dict), got {kind}")
     seg_cap = _capacity(segment_capacity, max(len(s.segments()) for s in specs), "segment")
     circ_cap = _capacity(circle_capacity, max(len(s.circles) for s in specs), "circle")
     padded = [_padded(s, seg_cap, circ_cap) for s in specs]

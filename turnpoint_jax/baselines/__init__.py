@@ -33,7 +33,7 @@ from turnpoint_jax.baselines.cvm import CVMParams
 from turnpoint_jax.baselines.dwa import DWAParams
 from turnpoint_jax.baselines.vfh import VFHParams
 from turnpoint_jax.files import read_json_file
-from turnpoint_jax.gains_io import DEFAULT_GAINS, GAIN_LIMIT, GainsError, load_gains
+from turnpoint_jax.gains_io import DEFAULT_GAINS, GAIN_LIMIT, GainsError, load_gains, scalar_item
 from turnpoint_jax.types import PLANNERS, Gains, Scan, SimConfig
 
 __all__ = [
@@ -158,6 +158,7 @@ def params_from_dict(name: str, d: Any, source: str = "<dict>") -> NamedTuple:
             raise GainsError(source, str(key), f"unknown key ({hint})")
     values = dict(BASELINES[name].DEFAULTS)
     for key, raw in d.items():
+        raw = scalar_item(raw)
         if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
             raise GainsError(source, key, f"expected a number, got {type(raw).__name__}")
         try:
