@@ -34,7 +34,7 @@ def world():
         ({"max_range": True}, "max_range: expected a finite number > 0, got True"),
         ({"num_beams": 0}, "num_beams: expected a whole number >= 1, got 0"),
         ({"chunk_steps": 0}, "chunk_steps: expected a whole number >= 1, got 0"),
-        ({"max_segment_tries": 12.0}, "max_segment_tries: expected a whole number >= 1, got 12.0"),
+        ({"max_segment_tries": 12.0}, "max_segment_tries: expected 1 to 31, got 12.0"),
         ({"split_iterations": -1}, "split_iterations: expected a whole number >= 0, got -1"),
         ({"max_time": 0.01}, "max_time: 0.01 s at dt 0.05 s is 0 steps"),
         ({"max_time": 1e9}, "max_time: 1000000000.0 s at dt 0.05 s is 20000000000 steps"),

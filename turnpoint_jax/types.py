@@ -110,7 +110,6 @@ _INT_FIELDS = {
     "num_beams": 1,
     "split_iterations": 0,
     "max_corners": 1,
-    "max_segment_tries": 1,
     "path_test_iterations": 0,
     "chunk_steps": 1,
 }
@@ -176,10 +175,11 @@ class SimConfig:
                 raise ValueError(f"{name}: expected a finite number > 0, got {value!r}")
         if not 1 <= self.num_steps < 2**31:  # the step counter is an int32
             raise ValueError(f"max_time: {self.max_time!r} s at dt {self.dt!r} s is {self.num_steps} steps")
-        if not 1 <= self.max_segment_tries <= MAX_SEGMENT_TRIES:
+        tries = self.max_segment_tries
+        whole = isinstance(tries, numbers.Integral) and not isinstance(tries, bool)
+        if not (whole and 1 <= tries <= MAX_SEGMENT_TRIES):
             # B1 holds one bit per tried candidate in an int32 (turning_point.passages_too_narrow).
-            tries = self.max_segment_tries
-            raise ValueError(f"max_segment_tries: expected 1 to {MAX_SEGMENT_TRIES}, got {tries}")
+            raise ValueError(f"max_segment_tries: expected 1 to {MAX_SEGMENT_TRIES}, got {tries!r}")
 
     @property
     def num_steps(self) -> int:
