@@ -240,3 +240,12 @@ def test_bad_process_variables_are_named_before_anything_starts(monkeypatch, env
     with pytest.raises(ValueError) as info:
         initialize()
     assert str(info.value).startswith(message)
+
+
+def test_a_missing_data_folder_names_where_it_came_from(tmp_path, capsys, monkeypatch):
+    missing = tmp_path / "nowhere"
+    monkeypatch.setenv("TURNPOINT_DATA", str(missing))
+    code, err = call(["eval", "barn:test"], capsys)
+    assert code == 2 and f"data folder '{missing}' ($TURNPOINT_DATA) does not exist" in err, err
+    code, err = call(["eval", "barn:test", "--data", str(missing)], capsys)
+    assert code == 2 and f"data folder '{missing}' (--data) does not exist" in err, err
