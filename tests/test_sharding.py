@@ -4,13 +4,14 @@ The sharded runs happen in subprocesses (a JAX process fixes its device count an
 starts): one eval on one CPU device, the same eval on four host devices, and the same eval as two
 ``jax.distributed`` processes on localhost. All three must write the same report; only the record of the
 devices differs. The tuner's gradient on four host devices is checked against one device. The
-subprocesses run side by side and share a compilation cache.
+subprocesses share a compilation cache and run at most two at a time.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import random
 import socket
 import subprocess
 import sys
@@ -136,10 +137,24 @@ def _env(cache: Path, devices: int | None = None) -> dict[str, str]:
     return env
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+# The coordinated pair's timeouts (--process-timeout): far above any wait on a loaded machine, so that a
+# starved partner slows the pair down instead of killing it at JAX's barrier (300 s by default).
+PROCESS_TIMEOUT_S = 1200
+HANG_GUARD_S = 3000  # [s] a subprocess that runs longer than this has hung; not a speed check
+_CLASH = ("Failed to start RPC server", "Failed to add port")  # process 0 could not bind its port
+
+
+def _candidate_port(rng: random.Random) -> int:
+    """A port that is free now, below Linux's ephemeral range (32768-60999), where the ports that the
+    kernel hands out for outgoing connections and bind(0) cannot take it in the meantime."""
+    while True:
+        port = rng.randrange(20000, 32768)
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
 
 
 def _python(args, env) -> subprocess.Popen:
@@ -153,33 +168,66 @@ def _cli(args, env) -> subprocess.Popen:
     return _python(["-m", "turnpoint_jax.cli", *args], env)
 
 
-@pytest.fixture(scope="module")
-def reports(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("sharding")
-    cache = tmp / "cache"
-    port = _free_port()
-    coordinator = ["--coordinator", f"127.0.0.1:{port}", "--num-processes", "2"]
-    runs = {
-        "one": _cli([*EVAL, "--json", str(tmp / "one.json")], _env(cache)),
-        "four_devices": _cli([*EVAL, "--json", str(tmp / "four.json")], _env(cache, devices=4)),
-        "process_0": _cli(
-            [*EVAL, "--json", str(tmp / "two.json"), *coordinator, "--process-id", "0"], _env(cache)
-        ),
-        "process_1": _cli(
-            [*EVAL, "--json", str(tmp / "two.json"), *coordinator, "--process-id", "1"], _env(cache)
-        ),
-        "shard_batch": _python(["-c", _SHARD_SCRIPT], _env(cache, devices=4)),
-        "tuner": _python(["-c", _TUNER_SCRIPT], _env(cache, devices=4)),
-    }
+def _finish(runs: dict[str, subprocess.Popen]) -> dict[str, tuple[int, str, str]]:
+    """Wait for every process of a group; a hung one kills the whole group."""
     outputs = {}
     for name, proc in runs.items():
         try:
-            out, err = proc.communicate(timeout=600)
+            out, err = proc.communicate(timeout=HANG_GUARD_S)
         except subprocess.TimeoutExpired:
             for p in runs.values():
                 p.kill()
             raise
         outputs[name] = (proc.returncode, out, err)
+    return outputs
+
+
+def _two_processes(tmp: Path, cache: Path) -> dict[str, tuple[int, str, str]]:
+    """The two-process eval on localhost, by itself. Its coordinator port is drawn afresh and the pair
+    started again when process 0 could not bind it (another program took it between the draw and the
+    bind); process 1 is then stopped at once instead of waiting out its start-up timeout."""
+    rng = random.Random()
+    for _attempt in range(5):
+        coordinator = ["--coordinator", f"127.0.0.1:{_candidate_port(rng)}", "--num-processes", "2",
+                       "--process-timeout", str(PROCESS_TIMEOUT_S)]  # fmt: skip
+        argv = [*EVAL, "--json", str(tmp / "two.json"), *coordinator]
+        first = _cli([*argv, "--process-id", "0"], _env(cache))
+        second = _cli([*argv, "--process-id", "1"], _env(cache))
+        try:
+            out0, err0 = first.communicate(timeout=HANG_GUARD_S)
+        except subprocess.TimeoutExpired:
+            first.kill()
+            second.kill()
+            raise
+        if first.returncode != 0 and any(c in err0 for c in _CLASH):
+            second.kill()
+            second.communicate()
+            continue
+        outputs = {"process_0": (first.returncode, out0, err0)}
+        outputs.update(_finish({"process_1": second}))
+        return outputs
+    raise AssertionError(f"no free coordinator port in 5 draws; process 0 said:\n{err0[-3000:]}")
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory):
+    """Every subprocess of this file, at most two at a time, so that none starves another on a 2-core
+    machine (beside the other test worker): the coordinated pair first, alone, then the rest in pairs."""
+    tmp = tmp_path_factory.mktemp("sharding")
+    cache = tmp / "cache"
+    outputs = _two_processes(tmp, cache)
+    outputs.update(
+        _finish({
+            "one": _cli([*EVAL, "--json", str(tmp / "one.json")], _env(cache)),
+            "four_devices": _cli([*EVAL, "--json", str(tmp / "four.json")], _env(cache, devices=4)),
+        })
+    )  # fmt: skip
+    outputs.update(
+        _finish({
+            "shard_batch": _python(["-c", _SHARD_SCRIPT], _env(cache, devices=4)),
+            "tuner": _python(["-c", _TUNER_SCRIPT], _env(cache, devices=4)),
+        })
+    )  # fmt: skip
     for name, (code, out, err) in outputs.items():
         assert code == 0, f"{name} exited {code}:\n{out}\n{err[-3000:]}"
     files = {name: json.loads((tmp / f"{name}.json").read_text()) for name in ("one", "four", "two")}
@@ -237,3 +285,13 @@ def test_two_process_eval_matches_one_process(reports):
     # Process 0 printed the tables; process 1 only took part.
     assert "wrote" in outputs["process_0"][1]
     assert "wrote" not in outputs["process_1"][1]
+
+
+def test_initialize_refuses_a_bad_timeout_before_starting(monkeypatch):
+    """Checked before any process group is joined (nothing listens on port 1)."""
+    with pytest.raises(ValueError, match="timeout_s"):
+        sharding.initialize("127.0.0.1:1", 2, 0, timeout_s=0)
+    monkeypatch.setenv("TURNPOINT_DISTRIBUTED_TIMEOUT_S", "soon")
+    with pytest.raises(ValueError, match=r"\$TURNPOINT_DISTRIBUTED_TIMEOUT_S"):
+        sharding.initialize("127.0.0.1:1", 2, 0)
+    assert sharding.initialize(None, 1, 0) is False  # one process: nothing starts, nothing is read

@@ -167,6 +167,13 @@ def _distributed_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--process-id", type=_nonnegative_int, metavar="I", help="this process, 0..N-1 (or $JAX_PROCESS_ID)"
     )
+    p.add_argument(
+        "--process-timeout",
+        type=_positive_int,
+        metavar="S",
+        help="seconds a process waits for the others to start and to finish, and a silent process is "
+        "still taken to be alive ($TURNPOINT_DISTRIBUTED_TIMEOUT_S; default: 300)",
+    )
 
 
 def _start_processes(args: argparse.Namespace) -> None:
@@ -177,7 +184,7 @@ def _start_processes(args: argparse.Namespace) -> None:
     if n is not None and i is not None and i >= n:
         raise CliError(f"--process-id {i} must be below --num-processes {n}")
     try:
-        initialize(args.coordinator, n, i)
+        initialize(args.coordinator, n, i, timeout_s=args.process_timeout)
     except (RuntimeError, ValueError) as e:
         raise CliError(f"multi-process start failed: {e}") from None
 

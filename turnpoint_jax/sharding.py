@@ -128,8 +128,18 @@ def replicate(tree: Any, mesh: Mesh | None = None) -> Any:
 # Several processes (machines).
 
 
+# How long [s] a process waits for the others at the start, before each exchange and at the shutdown
+# barrier, and how long a silent process is still taken to be alive (JAX's defaults: 300, -, 300, 100).
+DEFAULT_TIMEOUT_S = 300
+_timeout_s = [DEFAULT_TIMEOUT_S]  # the running multi-process run's timeout, set by ``initialize``
+
+
 def initialize(
-    coordinator: str | None = None, num_processes: int | None = None, process_id: int | None = None
+    coordinator: str | None = None,
+    num_processes: int | None = None,
+    process_id: int | None = None,
+    *,
+    timeout_s: int | None = None,
 ) -> bool:
     """Start ``jax.distributed`` for a run over several processes; a no-op for a single process.
 
@@ -137,6 +147,12 @@ def initialize(
     ``JAX_PROCESS_ID``; if none of them is set either, the run is a single process and nothing starts.
     With a coordinator but no process count or id, JAX's cluster detection (SLURM, Open MPI, ...) fills
     them in. CPU collectives go over gloo.
+
+    ``timeout_s`` (default ``DEFAULT_TIMEOUT_S``, or ``$TURNPOINT_DISTRIBUTED_TIMEOUT_S``) bounds the
+    wait for the other processes at the start, before each exchange (``allgather_rows``) and at the
+    shutdown barrier, and is the heartbeat timeout after which a silent process is taken for dead.
+    Processes that share a loaded machine, or that finish their shares far apart in time, need it
+    longer than JAX's defaults.
 
     Returns:
       True if this call started a multi-process run.
@@ -157,9 +173,19 @@ def initialize(
         raise ValueError(f"process id {process_id} given for a single process (set the process count too)")
     if single:
         return False
+    if timeout_s is None:
+        timeout_s = _env_int("TURNPOINT_DISTRIBUTED_TIMEOUT_S", 1) or DEFAULT_TIMEOUT_S
+    elif isinstance(timeout_s, bool) or not isinstance(timeout_s, int) or timeout_s < 1:
+        raise ValueError(f"timeout_s: expected a whole number of seconds >= 1, got {timeout_s!r}")
+    _timeout_s[0] = timeout_s
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(
-        coordinator_address=coordinator, num_processes=num_processes, process_id=process_id
+        coordinator_address=coordinator,
+        num_processes=num_processes,
+        process_id=process_id,
+        initialization_timeout=timeout_s,
+        heartbeat_timeout_seconds=timeout_s,
+        shutdown_timeout_seconds=timeout_s,
     )
     return True
 
@@ -191,6 +217,23 @@ def process_share(n: int, process_id: int | None = None, num_processes: int | No
     return list(range(start, start + base + (1 if i < extra else 0)))
 
 
+_barriers = [0]  # barriers passed by this process; every process passes the same ones in the same order
+
+
+def _barrier(name: str) -> None:
+    """Wait, up to the run's timeout, until every process is here.
+
+    The first exchange over gloo sets up its context with a fixed 30 s wait for the other processes'
+    keys, so a process that finished its share 30 s before the others failed there ("Gloo context
+    initialization failed: DEADLINE_EXCEEDED"). This barrier of JAX's coordination service waits as
+    long as ``initialize`` was told, and the exchange after it starts with every process present.
+    """
+    from jax._src import distributed  # the coordination client; JAX has no public barrier without gloo
+
+    _barriers[0] += 1
+    distributed.global_state.client.wait_at_barrier(f"{name}.{_barriers[0]}", _timeout_s[0] * 1000)
+
+
 def allgather_rows(rows: np.ndarray, n: int) -> np.ndarray:
     """The (n, F) float64 rows of every process, each having filled the rows of its ``process_share``.
 
@@ -211,6 +254,7 @@ def allgather_rows(rows: np.ndarray, n: int) -> np.ndarray:
     block = np.zeros((longest, rows.shape[1]), np.float64)
     block[: len(mine)] = rows[mine]
     words = block.view(np.uint32)  # (longest, 2F)
+    _barrier("turnpoint_jax.allgather_rows")
     gathered = np.asarray(multihost_utils.process_allgather(words))  # (P, longest, 2F)
     out = np.empty_like(rows)
     for p in range(jax.process_count()):
