@@ -6,6 +6,8 @@ is compiled once per test session and loaded afterwards; results are those of th
 cache lives in a temporary folder made for this session and removed at its end, so no state is carried
 from one session to the next. A cache folder already set in the environment is left as it is.
 
+Hypothesis runs under the ``repeatable`` profile below.
+
 The suite runs on two pytest-xdist workers, a test file at a time (``addopts`` in pyproject.toml). The
 files that take longest are collected first, so that the two workers finish at about the same time
 instead of one running the slowest file alone at the end.
@@ -13,9 +15,21 @@ instead of one running the slowest file alone at the end.
 
 from __future__ import annotations
 
+import gc
 import os
 import shutil
 import tempfile
+
+import pytest
+from hypothesis import HealthCheck, settings
+
+# Property tests draw the same examples on every run (derandomize), keep no example database between
+# runs, and have no time limit per example: the suite gives the same verdict on a fast machine and on a
+# loaded one. `pytest --hypothesis-profile=explore` draws new examples each run, for looking for bugs.
+_NO_CLOCK = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+settings.register_profile("repeatable", derandomize=True, database=None, **_NO_CLOCK)
+settings.register_profile("explore", max_examples=500, **_NO_CLOCK)
+settings.load_profile("repeatable")
 
 _OWN_CACHE: list[str] = []
 
@@ -57,3 +71,17 @@ def pytest_unconfigure(config):
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order kept within
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop JAX's in-memory caches (traced and compiled programs) after each test file.
+
+    A worker runs many files, and their programs add up (a worker held 4.3 GB by the end). A program a
+    later file needs again is loaded from the session's compilation cache on disk instead.
+    """
+    yield
+    import jax
+
+    jax.clear_caches()
+    gc.collect()

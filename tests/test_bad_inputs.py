@@ -1,22 +1,29 @@
 """Bad files and arguments through the real command line: one line on stderr, exit 2, nothing written.
 
-Every case runs ``python -m turnpoint_jax.cli`` in a subprocess (the cases run a few at a time: each
-start imports JAX, about 1.5 s of CPU), and each is refused before anything is simulated.
+Every case runs the command line's entry point (``cli.main``, what ``turnpoint`` and ``python -m
+turnpoint_jax.cli`` call) in this process, and each is refused before anything is simulated. One case
+also runs as ``python -m turnpoint_jax.cli`` in a subprocess, which must print the same, byte for byte:
+a process start imports JAX (seconds of CPU), which 59 subprocesses would spend over and over.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
+import traceback
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from turnpoint_jax import cli
 from turnpoint_jax.world import WorldError, pack_worlds, world_from_dict
+
+from child import HANG_GUARD_S
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -428,7 +435,7 @@ def _listing(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def _run(argv: list[str]) -> subprocess.CompletedProcess:
+def _subprocess(argv: list[str]) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(REPO), "JAX_PLATFORMS": "cpu"}
     return subprocess.run(
         [sys.executable, "-m", "turnpoint_jax.cli", "eval", *argv],
@@ -436,29 +443,52 @@ def _run(argv: list[str]) -> subprocess.CompletedProcess:
         env=env,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=HANG_GUARD_S,
     )
+
+
+def _run(argv: list[str]) -> subprocess.CompletedProcess:
+    """``turnpoint eval ARGV`` in this process; an exception escaping the entry point (which the
+    command would print as a traceback) is written to stderr as one."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli.main(["eval", *argv])
+        except BaseException:  # noqa: BLE001 - shown below as the subprocess would show it
+            traceback.print_exc()
+            code = 1
+    return subprocess.CompletedProcess(argv, code, out.getvalue(), err.getvalue())
+
+
+def _prepare(folder: Path, files: dict, argv: list[str]) -> list[str]:
+    _write(folder, files)
+    out = folder / "out"
+    out.mkdir()
+    args = [a.replace("{d}", str(folder)) for a in argv]
+    if "--json" not in args and "--resume" not in args:
+        args += ["--json", str(out / "r.json"), "--csv", str(out / "r.csv")]
+    return args
 
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
-    """Every case run once, four at a time: (case id) -> (process, files before, files after, folder)."""
-    prepared = []
+    """Every case run once: (case id) -> (process, files before, files after, folder)."""
+    results = {}
     for case_id, files, argv, _ in CASES:
         folder = tmp_path_factory.mktemp(case_id)
-        _write(folder, files)
-        out = folder / "out"
-        out.mkdir()
-        args = [a.replace("{d}", str(folder)) for a in argv]
-        if "--json" not in args and "--resume" not in args:
-            args += ["--json", str(out / "r.json"), "--csv", str(out / "r.csv")]
-        prepared.append((case_id, folder, args, _listing(folder)))
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        procs = list(pool.map(lambda p: _run(p[2]), prepared))
-    return {
-        case_id: (proc, before, _listing(folder), folder)
-        for (case_id, folder, _, before), proc in zip(prepared, procs, strict=True)
-    }
+        args = _prepare(folder, files, argv)
+        before = _listing(folder)
+        results[case_id] = (_run(args), before, _listing(folder), folder)
+    return results
+
+
+def test_a_subprocess_says_what_the_entry_point_says(tmp_path):
+    case_id, files, argv, _ = next(c for c in CASES if c[0] == "world-malformed-json")
+    args = _prepare(tmp_path, files, argv)
+    before = _listing(tmp_path)
+    inside, outside = _run(args), _subprocess(args)
+    assert (outside.returncode, outside.stdout, outside.stderr) == (2, "", inside.stderr), outside.stderr
+    assert inside.returncode == 2 and _listing(tmp_path) == before
 
 
 @pytest.mark.parametrize(("case_id", "fragment"), [(c[0], c[3]) for c in CASES], ids=[c[0] for c in CASES])
@@ -481,8 +511,6 @@ def test_a_world_beyond_the_batch_capacity_is_a_one_line_error():
 
 def test_skip_invalid_evaluates_the_rest_and_an_unreachable_goal_is_a_warning(tmp_path, capsys):
     """A folder with a good world, a bad one and one whose goal is walled off (in process: it simulates)."""
-    from turnpoint_jax import cli
-
     folder = tmp_path / "worlds"
     _write(
         folder,

@@ -32,6 +32,8 @@ from turnpoint_jax.gains_io import (
 from turnpoint_jax.results import eval_table, format_table, summary, write_json_atomic
 from turnpoint_jax.types import Gains
 
+from child import HANG_GUARD_S
+
 # The module (``turnpoint_jax.rollout`` the attribute is the re-exported function).
 rollout = importlib.import_module("turnpoint_jax.rollout")
 REPO = Path(__file__).resolve().parents[1]
@@ -102,7 +104,7 @@ def run_module(*args: str) -> subprocess.CompletedProcess:
         text=True,
         env=env,
         cwd=REPO,
-        timeout=300,
+        timeout=HANG_GUARD_S,
     )
 
 

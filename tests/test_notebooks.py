@@ -10,16 +10,17 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import ipykernel  # noqa: F401 - the kernel the notebooks run in (a test extra: missing is a failure)
+import nbclient
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
-pytest.importorskip("ipykernel")
 
 REPO = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
 EXPECTED = {"01_quickstart", "02_paper_experiments", "03_lyapunov", "04_tuning"}
-TIMEOUT = 300  # [s] per cell, far above what a cell needs in the reduced size
+# [s] per cell: a hang guard, not a speed check (a cell takes seconds to a minute in the reduced size,
+# several times that on a loaded machine)
+TIMEOUT = 3000
 
 
 def test_the_notebooks_are_there():

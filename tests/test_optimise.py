@@ -17,8 +17,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import jax
@@ -35,6 +33,8 @@ from turnpoint_jax.gains_io import load_gains_file
 from turnpoint_jax.turning_point import drc_tangent as core_drc_tangent
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import pack_worlds, world_from_dict
+
+from child import HANG_GUARD_S, wait_for_line
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_TIME = "5"  # [s] horizon of the test runs
@@ -294,8 +294,8 @@ def assert_lyapunov(gains: Gains) -> None:
 
 # ---------------------------------------------------------------------------------------------
 # ``turnpoint tune`` runs. The uninterrupted run and the resumed ones run in this process (the gradient
-# program compiles once for all of them); the run that is killed with SIGKILL is a real process, started
-# beside the uninterrupted run so that the two compile at the same time.
+# program compiles once for all of them); the run that is killed with SIGKILL is a real process, run
+# first so that the uninterrupted run finds its programs in the session's compilation cache.
 
 
 @pytest.fixture(scope="module")
@@ -331,51 +331,47 @@ def _without_wall(path: Path) -> list[list[str]]:
     return [r[:col] + r[col + 1 :] for r in rows]
 
 
-def _checkpoint_step(path: Path) -> int:
-    try:
-        with np.load(path) as z:
-            return int(z["counters"][0])
-    except Exception:  # noqa: BLE001 - not written yet
-        return -1
+KILL_AT = 2  # the checkpointed step at which the subprocess run is killed (of STEPS)
 
+# ``turnpoint tune ARGS`` that, once it has checkpointed step KILL_AT, prints one line and waits on its
+# standard input (the test kills it there).
+_PAUSED_TUNE = f"""
+import sys
+from optimise import tune
+from turnpoint_jax import cli
 
-def _kill_part_way(proc: subprocess.Popen, ckpt: Path, killed: dict) -> None:
-    """SIGKILL ``proc`` once its checkpoint holds a step in [2, STEPS); ``killed["at"]``: that step."""
-    deadline = time.monotonic() + 1200
-    while time.monotonic() < deadline and proc.poll() is None:
-        step = _checkpoint_step(ckpt)
-        if 2 <= step < STEPS:
-            os.kill(proc.pid, signal.SIGKILL)
-            killed["at"] = step
-            break
-        time.sleep(0.02)
+save = tune._save_checkpoint
+
+def save_then_pause(path, method_state, progress):
+    save(path, method_state, progress)
+    if progress.step == {KILL_AT}:
+        print(f"paused: step {{progress.step}}", flush=True)
+        sys.stdin.readline()
+
+tune._save_checkpoint = save_then_pause
+sys.exit(cli.main(sys.argv[1:]))
+"""
 
 
 @pytest.fixture(scope="module")
 def runs(tune_env):
-    """The uninterrupted run (in this process) and a ``python -m turnpoint_jax.cli tune`` process of the
-    same run, killed part way by a watcher thread while the uninterrupted run goes on."""
+    """A ``turnpoint tune`` process killed with SIGKILL at a checkpoint part way (it says when it is there
+    and waits), then the uninterrupted run in this process."""
     killed_out = tune_env["root"] / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "turnpoint_jax.cli", *_tune_argv(tune_env, killed_out, STEPS)],
-        env=tune_env["env"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    killed: dict = {"at": None}
-    watcher = threading.Thread(
-        target=_kill_part_way, args=(proc, killed_out / "grad" / "checkpoint.npz", killed)
-    )
-    watcher.start()
-    try:
-        out = tune_env["root"] / "full"
-        stdout = _tune(tune_env, out, STEPS)
-    finally:
-        watcher.join()
-        if proc.poll() is None:  # the watcher gave up
-            proc.kill()
-        proc.wait(timeout=60)
-    return {"full": (out, stdout), "killed": (killed_out, proc.returncode, killed["at"])}
+    err_path = tune_env["root"] / "killed.stderr"
+    with open(err_path, "w") as err_file:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", _PAUSED_TUNE, *_tune_argv(tune_env, killed_out, STEPS)],
+            env=tune_env["env"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err_file, text=True,
+        )  # fmt: skip
+        said, out = wait_for_line(proc, "paused:")
+        if said:
+            proc.send_signal(signal.SIGKILL)
+        out += proc.communicate(timeout=HANG_GUARD_S)[0]
+    child = said + out + err_path.read_text()
+    out = tune_env["root"] / "full"
+    stdout = _tune(tune_env, out, STEPS)
+    return {"full": (out, stdout), "killed": (killed_out, proc.returncode, said, child)}
 
 
 @pytest.fixture(scope="module")
@@ -421,10 +417,9 @@ def test_resume_equals_an_uninterrupted_run(tune_env, full_run):
 
 def test_kill_9_then_resume_ends_where_an_uninterrupted_run_does(tune_env, runs):
     full, _ = runs["full"]
-    out, returncode, killed_at = runs["killed"]
-    if killed_at is None:
-        pytest.skip(f"the run ended before it could be killed (exit {returncode})")
-    assert returncode == -signal.SIGKILL
+    out, returncode, said, child = runs["killed"]
+    assert said == f"paused: step {KILL_AT}\n", child[-3000:]
+    assert returncode == -signal.SIGKILL, child[-3000:]
     assert not (out / "grad" / "gains.json").exists()  # outputs come only at the end
     _tune(tune_env, out, STEPS, "--resume")
     assert (full / "grad" / "gains.json").read_text() == (out / "grad" / "gains.json").read_text()

@@ -11,7 +11,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +18,8 @@ import pytest
 
 from turnpoint_jax.journal import EvalJournal, JournalError, journal_path, output_key, recorded_outputs
 from turnpoint_jax.types import Result
+
+from child import HANG_GUARD_S, wait_for_line
 
 REPO = Path(__file__).resolve().parents[1]
 WORLDS = ["utrap:14:seed=4", "gaps:14:seed=4"]
@@ -41,6 +42,27 @@ def _eval(out: Path, cache: Path, *extra: str) -> list[str]:
             "--csv", str(out.with_suffix(".csv")), *extra]  # fmt: skip
 
 
+KILL_AT = 6  # results in the journal when the eval is killed (of 28)
+
+# ``turnpoint eval ARGS`` that, once a commit of its journal holds KILL_AT results or more, prints one line
+# and waits on its standard input (the test kills it there).
+_PAUSED_EVAL = f"""
+import sys
+from turnpoint_jax import cli, journal
+
+commit = journal.EvalJournal.commit
+
+def commit_then_pause(self):
+    commit(self)
+    if len(self.results) >= {KILL_AT}:
+        print(f"paused: {{len(self.results)}} results", flush=True)
+        sys.stdin.readline()
+
+journal.EvalJournal.commit = commit_then_pause
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
 def _results_in(journal: Path) -> int:
     try:
         return journal.read_text(encoding="utf-8").count('"result"')
@@ -54,30 +76,36 @@ def runs(tmp_path_factory):
     cache = tmp / "cache"
     env = _env(cache)
     whole = tmp / "whole.json"
-    ref = subprocess.run(_eval(whole, cache), cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    ref = subprocess.run(
+        _eval(whole, cache), cwd=REPO, env=env, capture_output=True, text=True, timeout=HANG_GUARD_S
+    )
 
     killed = tmp / "killed.json"
     journal = journal_path(killed)
-    proc = subprocess.Popen(
-        _eval(killed, cache), cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
-    )
-    saved = 0
-    deadline = time.monotonic() + 600
-    while proc.poll() is None and time.monotonic() < deadline:
-        saved = _results_in(journal)
-        if saved >= 6:
+    err_path = tmp / "killed.stderr"
+    with open(err_path, "w") as err_file:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", _PAUSED_EVAL, *_eval(killed, cache)[3:]],
+            cwd=REPO, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err_file, text=True,
+        )  # fmt: skip
+        # The child says when its journal holds KILL_AT results and waits there; it is killed while it
+        # waits, however fast or slow the machine.
+        said, out = wait_for_line(proc, "paused:")
+        if said:
             proc.send_signal(signal.SIGKILL)
-            break
-        time.sleep(0.02)
-    proc.wait(timeout=60)
-    proc.stdout.close()
-    proc.stderr.close()
-    torn = journal.exists() and not journal.read_bytes().endswith(b"\n")
+        out += proc.communicate(timeout=HANG_GUARD_S)[0]
+    err = err_path.read_text()
+    saved = _results_in(journal)
     before_resume = {p.name for p in tmp.iterdir()}
     if journal.exists():
         shutil.copy(journal, tmp / "partial.journal")  # for the killed-after-writing case below
     resumed = subprocess.run(
-        _eval(killed, cache, "--resume"), cwd=REPO, env=env, capture_output=True, text=True, timeout=600
+        _eval(killed, cache, "--resume"),
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=HANG_GUARD_S,
     )
     return {
         "tmp": tmp,
@@ -88,7 +116,8 @@ def runs(tmp_path_factory):
         "journal": journal,
         "killed_code": proc.returncode,
         "saved": saved,
-        "torn": torn,
+        "said": said,
+        "child_output": said + out + err,
         "before_resume": before_resume,
         "resumed": resumed,
     }
@@ -96,8 +125,10 @@ def runs(tmp_path_factory):
 
 def test_the_run_was_killed_part_way_with_its_journal_on_disk(runs):
     assert runs["ref"].returncode == 0, runs["ref"].stderr[-3000:]
-    assert runs["killed_code"] == -signal.SIGKILL, "the eval finished before it could be killed"
-    assert 6 <= runs["saved"] < 28
+    assert runs["said"].startswith("paused:"), runs["child_output"][-3000:]
+    assert runs["killed_code"] == -signal.SIGKILL, runs["child_output"][-3000:]
+    assert KILL_AT <= runs["saved"] < 28
+    assert runs["said"] == f"paused: {runs['saved']} results\n"  # what the child saw is what is on disk
     names = runs["before_resume"]
     assert "killed.json.journal" in names and "killed.json" not in names and "killed.csv" not in names
 
@@ -124,7 +155,7 @@ def _resume(out: Path, runs) -> subprocess.CompletedProcess:
         env=_env(runs["cache"]),
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=HANG_GUARD_S,
     )
 
 

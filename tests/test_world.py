@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from turnpoint_jax.world import (
@@ -133,6 +133,7 @@ def test_segments_of_a_known_world():
     np.testing.assert_array_equal(segs[11:], d["walls"])
 
 
+@settings(max_examples=100, deadline=None)
 @given(
     n=st.integers(3, 12),
     cx=st.floats(3.0, 7.0),
