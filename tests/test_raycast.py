@@ -315,10 +315,13 @@ def count_scene(rng, num_segments, num_circles):
 
 
 @pytest.mark.parametrize("num_beams", [1, 5, 8, 13, 361])
-@pytest.mark.parametrize(("num_segments", "num_circles"), [(0, 3), (4, 0), (16, 7), (17, 17), (40, 33)])
+@pytest.mark.parametrize(
+    ("num_segments", "num_circles"), [(0, 3), (4, 0), (9, 8), (16, 7), (17, 17), (40, 33)]
+)
 def test_any_beam_and_obstacle_count_matches_numpy(num_beams, num_segments, num_circles):
-    # The scan pads the beams to whole vectors and unrolls the obstacles 16 to a loop iteration; counts on
-    # either side of those widths must give the reference's ranges on every beam, the last ones included.
+    # The scan pads the beams to whole vectors and unrolls the obstacles 8 to a loop iteration (_BLOCK);
+    # counts on either side of those widths (and of the earlier 16) must give the reference's ranges on
+    # every beam, the last ones included.
     rng = np.random.default_rng(1000 * num_beams + num_segments)
     arrays, poses = count_scene(rng, num_segments, num_circles)
     segs, seg_valid, circles, circ_valid = arrays

@@ -1,7 +1,7 @@
 """The laser scanner: exact ray/segment and ray/circle intersection (docs/method-notes.md, 'Sensor and scan').
 
 One scan is the closed-form intersection of every beam with every segment and circle followed by a
-masked min. The beams' running minimum is carried over the obstacles, 16 of them unrolled into each loop
+masked min. The beams' running minimum is carried over the obstacles, 8 of them unrolled into each loop
 iteration, so that each iteration is one fused elementwise kernel over the beams (and the batch, under
 vmap) with no (beams, obstacles) array in memory. The beams are padded to whole vectors of 8 floats for
 that kernel and cut back after it. Beam directions are kept as separate x and y rows: an interleaved
@@ -26,7 +26,7 @@ from turnpoint_jax.types import Scan, SimConfig, World
 
 _PARALLEL_EPS = 1e-12  # |d x e| below this: the beam is parallel to the segment and misses it
 _GRAZE_EPS = 1e-12  # floor of sqrt(b^2 - c) in a circle's slope (an exact graze has an infinite one)
-_BLOCK = 16  # obstacles tested in one fused kernel per loop iteration
+_BLOCK = 8  # obstacles tested in one fused kernel per loop iteration (benchmarks/raycast_unroll.py)
 _LANES = 8  # beams are padded to a multiple of this: whole 256-bit vectors of float32 in XLA:CPU kernels
 
 
