@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from optimise.data import load_sets
+from optimise.data import load_set
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
 from optimise.tune import aggregate, population_losses, world_gradients
@@ -292,9 +292,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", required=True, metavar="PREFIX", help="writes PREFIX.json and PREFIX.md")
     args = parser.parse_args(argv)
     start = load_gains(args.gains)
-    train, _, cfg, start = load_sets(
-        args.worlds, args.worlds[:1], data_dir=args.data, max_time=args.max_time, gains=start
-    )
+    train, cfg, start = load_set(args.worlds, data_dir=args.data, max_time=args.max_time, gains=start)
     space = make_space(tune_rd=args.tune_rd, radius=cfg.radius)
     raw = np.asarray(from_gains(start, space, source=args.gains), np.float32).astype(np.float64)
     worlds = jax.tree.map(jnp.asarray, train.worlds)

@@ -97,20 +97,38 @@ def load_sets(
     """
     train_suites = resolve_suites(train, data_dir=data_dir)
     val_suites = resolve_suites(val, data_dir=data_dir)
-    groups = [(s.label, s.specs) for s in train_suites + val_suites]
-    cfg, gains = robot_setting(groups, SimConfig(), gains)
+    cfg, gains = _setting(train_suites + val_suites, gains, max_time)
+    val_set = _world_set(val_suites)
+    # A world named in both is a validation world only: training never sees it.
+    return _world_set(train_suites, frozenset(s.name for s in val_set.specs)), val_set, cfg, gains
+
+
+def load_set(
+    args: Sequence[str], *, data_dir: str | None, max_time: float | None, gains: Gains
+) -> tuple[WorldSet, SimConfig, Gains]:
+    """One set of worlds with no validation split (studies of the objective, such as ``optimise.bias``):
+    resolved, checked for one robot setting and packed as ``load_sets`` does.
+
+    Returns:
+      (the set, config, gains with the setting's Vmax).
+    """
+    suites = resolve_suites(args, data_dir=data_dir)
+    cfg, gains = _setting(suites, gains, max_time)
+    return _world_set(suites), cfg, gains
+
+
+def _setting(suites, gains: Gains, max_time: float | None) -> tuple[SimConfig, Gains]:
+    cfg, gains = robot_setting([(s.label, s.specs) for s in suites], SimConfig(), gains)
     if max_time is not None:
         cfg = dataclasses.replace(cfg, max_time=min(cfg.max_time, float(max_time)))
+    return cfg, gains
 
-    def world_set(suites, drop=frozenset()) -> WorldSet:
-        specs = tuple(spec for s in suites for spec in s.specs if spec.name not in drop)
-        if not specs:
-            raise SettingError(f"{' '.join(s.label for s in suites)}: every world is also a validation world")
-        return WorldSet(" ".join(s.label for s in suites), specs, pack_host(specs))
 
-    val_set = world_set(val_suites)
-    # A world named in both is a validation world only: training never sees it.
-    return world_set(train_suites, frozenset(s.name for s in val_set.specs)), val_set, cfg, gains
+def _world_set(suites, drop=frozenset()) -> WorldSet:
+    specs = tuple(spec for s in suites for spec in s.specs if spec.name not in drop)
+    if not specs:
+        raise SettingError(f"{' '.join(s.label for s in suites)}: every world is also a validation world")
+    return WorldSet(" ".join(s.label for s in suites), specs, pack_host(specs))
 
 
 def export_subset(arg: str, folder: str, *, every: int, offset: int = 0, data_dir: str | None = None) -> int:

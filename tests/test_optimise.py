@@ -553,3 +553,27 @@ def test_saved_decisions_give_the_gradient_of_recomputed_ones(monkeypatch):
     scale = np.max(np.abs(recomputed))
     assert scale > 1e-3 and np.all(np.isfinite(saved))
     np.testing.assert_allclose(saved, recomputed, rtol=0, atol=2e-3 * scale)
+
+
+# ---------------------------------------------------------------------------------------------
+# The world sets of a run and of a study.
+
+
+def test_a_study_takes_every_world_and_a_run_holds_validation_worlds_out(tmp_path):
+    """``load_set`` (``python -m optimise.bias``) keeps every world of its one suite; ``load_sets`` keeps a
+    world named in both suites out of training. The study once asked for a validation split of its own
+    first suite and refused a single suite ("every world is also a validation world")."""
+    from optimise.data import SettingError, load_set, load_sets
+
+    both = _write_worlds(tmp_path / "both", TRAIN_WORLDS + VAL_WORLDS)
+    val = _write_worlds(tmp_path / "val", VAL_WORLDS)
+    start = Gains.paper_dm()
+    study, cfg, _ = load_set([both], data_dir=None, max_time=4.0, gains=start)
+    assert sorted(s.name for s in study.specs) == ["near", "offset", "val"]
+    assert study.worlds.start.shape[0] == 3 and cfg.max_time == 4.0
+    train, held, _, _ = load_sets([both], [val], data_dir=None, max_time=None, gains=start)
+    assert sorted(s.name for s in train.specs) == ["near", "offset"] and [s.name for s in held.specs] == [
+        "val"
+    ]
+    with pytest.raises(SettingError, match="every world is also a validation world"):
+        load_sets([val], [val], data_dir=None, max_time=None, gains=start)
