@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from turnpoint_jax.metrics import bootstrap_interval, suite_statistics
+from turnpoint_jax.metrics import bootstrap_interval, suite_statistics, wilson_interval
+
+Z2 = 1.959963984540054**2  # the 97.5% point of the standard normal, squared
 
 
 def test_interval_of_a_constant_is_the_constant():
@@ -44,9 +46,34 @@ def test_rates_and_reached_only_statistics():
     st = suite_statistics(rows)
     assert st["n"] == 4
     assert st["success"]["rate"] == 0.5 and st["collision"]["rate"] == 0.25 and st["timeout"]["rate"] == 0.25
-    lo, hi = st["success"]["ci95"]
-    assert 0.0 <= lo <= 0.5 <= hi <= 1.0
+    # Wilson's interval for 2 of 4, by hand: centre 1/2, half-width z / (1 + z^2/4) sqrt(1/16 + z^2/64).
+    half = np.sqrt(Z2) / (1 + Z2 / 4) * np.sqrt(1 / 16 + Z2 / 64)
+    assert st["success"]["ci95"] == pytest.approx([0.5 - half, 0.5 + half], abs=1e-4)
+    assert st["success"]["ci95"] == pytest.approx([0.1500, 0.8500], abs=1e-4)
     # Times and ratios over the two reached worlds only.
     assert st["time_to_goal_s"]["n"] == 2 and st["time_to_goal_s"]["mean"] == 15.0
     assert st["path_ratio"]["median"] == pytest.approx(1.2)
     assert st["path_length_m"]["n"] == 4
+
+
+@pytest.mark.parametrize(
+    ("k", "n", "expected"),
+    [
+        (50, 50, (50 / (50 + Z2), 1.0)),  # all reached: the lower bound is n / (n + z^2), not 1
+        (4, 4, (4 / (4 + Z2), 1.0)),
+        (0, 20, (0.0, Z2 / (20 + Z2))),
+        (5, 10, (0.2366, 0.7634)),  # centre 1/2, half-width z / (1 + z^2/10) sqrt(1/40 + z^2/400)
+    ],
+)
+def test_wilson_interval_against_hand_computed_values(k, n, expected):
+    assert wilson_interval(k, n) == pytest.approx(expected, abs=1e-4)
+
+
+def test_a_suite_that_reached_every_world_still_has_an_interval_below_one():
+    st = suite_statistics([row(True, time=10.0, ratio=1.0)] * 50)
+    assert st["success"]["rate"] == 1.0
+    assert st["success"]["ci95"] == pytest.approx([0.9287, 1.0], abs=1e-4)  # bootstrap: [1.0, 1.0]
+    assert st["collision"]["ci95"] == pytest.approx([0.0, 0.0713], abs=1e-4)
+    assert wilson_interval(0, 0) is None
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)

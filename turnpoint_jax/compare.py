@@ -4,7 +4,7 @@ Every planner runs through ``turnpoint_jax.evaluate.evaluate`` with the same rob
 horizon and worlds; only ``SimConfig.planner`` and the planner's parameters differ. The true shortest
 paths are computed once and shared. A small suite (``SMALL_SUITE`` worlds or fewer, such as the paper's
 four experiments ``builtin:paper``) is tabulated as the paper does, path length and time per world per
-planner; a larger one by rates with 95% bootstrap intervals and by means over the worlds that every
+planner; a larger one by rates with 95% Wilson intervals and by means over the worlds that every
 planner reached (the only fair ground for path length and time).
 
 The report (``--json``)::
@@ -303,8 +303,7 @@ def rates_table(report: Mapping[str, Any], label: str) -> str:
             row.append(None if not b else b.get("mean"))
     table = format_table(rows, headers, digits=(0, 0, 0, 0, 0, 0, 0, 3, 3, 0, 4))
     return (
-        table
-        + "\nrates: fraction [95% bootstrap interval]; path, time: means [95% interval] over the worlds "
+        table + "\nrates: fraction [95% Wilson interval]; path, time: means [95% interval] over the worlds "
         "every planner reached; path / shortest: median over reached worlds; speed / Vmax: median over all; "
         f"shorter / faster: common worlds where {SHORT_TITLES[first]}'s path was shorter, its time shorter"
     )

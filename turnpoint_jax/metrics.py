@@ -1,12 +1,15 @@
-"""Suite statistics over per-world rows: rates, means, medians and 95% bootstrap intervals.
+"""Suite statistics over per-world rows: rates, means, medians and their 95% intervals.
 
-Host-side numpy. Intervals are percentile bootstraps over worlds with a fixed seed, so the same rows give
-the same report.
+Host-side numpy. A rate (success, collision, time-out) carries a Wilson score interval, which stays
+honest at 0 and at 1: 50 of 50 worlds reached is [0.929, 1.0], where a percentile bootstrap gives the
+empty-looking [1.0, 1.0] (no resample can hold a failure that the sample lacks). Means and medians carry
+percentile bootstrap intervals over worlds with a fixed seed, so the same rows give the same report.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -39,6 +42,26 @@ def bootstrap_interval(
     return float(lo), float(hi)
 
 
+def wilson_interval(successes: int, n: int, *, confidence: float = CONFIDENCE) -> tuple[float, float] | None:
+    """Wilson score interval of a rate of ``successes`` in ``n`` trials (None for no trials).
+
+    E. B. Wilson, "Probable inference, the law of succession, and statistical inference", J. Am. Stat.
+    Assoc. 22 (1927): the ``p`` whose normal test at ``confidence`` does not reject ``successes / n``.
+    """
+    if n == 0:
+        return None
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in 0..{n}, got {successes}")
+    z = NormalDist().inv_cdf(0.5 + confidence / 2.0)
+    p, z2 = successes / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * np.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    # At 0 and n the bounds are exactly 0 and 1; elsewhere they are clipped against rounding.
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return float(lo), float(hi)
+
+
 def _stat_block(values: list[float], *, digits: int = 4) -> dict[str, Any]:
     if not values:
         return {"n": 0, "mean": None, "median": None, "mean_ci95": None, "median_ci95": None}
@@ -57,8 +80,9 @@ def _stat_block(values: list[float], *, digits: int = 4) -> dict[str, Any]:
 def _rate_block(flags: list[bool]) -> dict[str, Any]:
     if not flags:
         return {"rate": None, "ci95": None}
-    x = np.asarray(flags, np.float64)
-    return {"rate": round(float(x.mean()), 4), "ci95": [round(v, 4) for v in bootstrap_interval(x)]}
+    x = np.asarray(flags, bool)
+    ci = wilson_interval(int(x.sum()), int(x.size))
+    return {"rate": round(float(x.mean()), 4), "ci95": [round(v, 4) for v in ci]}
 
 
 # Per-world fields summarised over a suite, and over which worlds (None: all of them).

@@ -448,9 +448,7 @@ def suite_table(report: Mapping[str, Any]) -> str:
             ]
         )
     table = format_table(rows, SUITE_HEADERS, digits=(0, 0, 0, 0, 0, 3, 3, 3, 4))
-    return (
-        table + "\nrates: fraction [95% bootstrap interval]; ratios: medians over reached worlds (speed: all)"
-    )
+    return table + "\nrates: fraction [95% Wilson interval]; ratios: medians over reached worlds (speed: all)"
 
 
 def worlds_csv(rows: Sequence[Mapping[str, Any]]) -> str:
