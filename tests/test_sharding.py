@@ -24,7 +24,9 @@ import pytest
 from turnpoint_jax import sharding
 
 ROOT = Path(__file__).resolve().parents[1]
-WORLDS = ["builtin:paper", "builtin:gaps"]  # 8 worlds: reached, timed out and local minima within 30 s
+# 4 worlds of one capacity class (one compiled program per process): within 30 s two are reached and two
+# time out, one of them after a local minimum.
+WORLDS = ["builtin:paper"]
 EVAL = ["eval", *WORLDS, "--max-time", "30", "--chunk", "3", "--no-progress"]
 
 
@@ -274,7 +276,7 @@ def test_four_device_eval_matches_one_device(reports):
     assert _without_devices(four) == _without_devices(one)
     # Not a vacuous comparison: the worlds end in different ways.
     outcomes = {(w["reached"], w["timed_out"]) for w in one["worlds"]}
-    assert len(one["worlds"]) == 8 and len(outcomes) >= 2
+    assert len(one["worlds"]) == 4 and len(outcomes) >= 2
 
 
 def test_two_process_eval_matches_one_process(reports):
