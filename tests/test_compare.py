@@ -149,7 +149,8 @@ def test_a_larger_suite_gets_rates_and_the_paper_suite_its_reference_rows(fake_e
     )
     assert report["suites"]["many"]["layout"] == "rates"
     table = rates_table(report, "many")
-    assert "success" in table.splitlines()[0] and "1.000 [1.00, 1.00]" in table
+    # 9 of 9 reached: Wilson's lower bound is 9 / (9 + 1.96^2) = 0.70, the upper one 1.
+    assert "success" in table.splitlines()[0] and "1.000 [0.70, 1.00]" in table
     # Every world is "a" here: tps 7 m / 21 s against vfh 8 m / 26 s, so tps is shorter and faster in all 9.
     assert table.splitlines()[3].endswith("9 / 9 of 9")
     ref = report["suites"]["builtin:paper"]["reference"]
