@@ -23,6 +23,8 @@ import pytest
 
 from turnpoint_jax import sharding
 
+from child import HANG_GUARD_S
+
 ROOT = Path(__file__).resolve().parents[1]
 # 4 worlds of one capacity class (one compiled program per process): within 30 s two are reached and two
 # time out, one of them after a local minimum.
@@ -142,13 +144,12 @@ def _env(cache: Path, devices: int | None = None) -> dict[str, str]:
 # The coordinated pair's timeouts (--process-timeout): far above any wait on a loaded machine, so that a
 # starved partner slows the pair down instead of killing it at JAX's barrier (300 s by default).
 PROCESS_TIMEOUT_S = 1200
-HANG_GUARD_S = 3000  # [s] a subprocess that runs longer than this has hung; not a speed check
 _CLASH = ("Failed to start RPC server", "Failed to add port")  # process 0 could not bind its port
 
 
 def _candidate_port(rng: random.Random) -> int:
-    """A port that is free now, below Linux's ephemeral range (32768-60999), where the ports that the
-    kernel hands out for outgoing connections and bind(0) cannot take it in the meantime."""
+    """A port that is free now, below Linux's ephemeral range (32768-60999): the ports the kernel hands
+    out itself (outgoing connections, bind to port 0) cannot take it in the meantime."""
     while True:
         port = rng.randrange(20000, 32768)
         with socket.socket() as s:
