@@ -15,8 +15,6 @@ import math
 import os
 import shutil
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import jax
@@ -34,7 +32,7 @@ from turnpoint_jax.turning_point import drc_tangent as core_drc_tangent
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import pack_worlds, world_from_dict
 
-from child import HANG_GUARD_S, wait_for_line
+from child import kill_when_paused
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_TIME = "5"  # [s] horizon of the test runs
@@ -358,20 +356,12 @@ def runs(tune_env):
     """A ``turnpoint tune`` process killed with SIGKILL at a checkpoint part way (it says when it is there
     and waits), then the uninterrupted run in this process."""
     killed_out = tune_env["root"] / "killed"
-    err_path = tune_env["root"] / "killed.stderr"
-    with open(err_path, "w") as err_file:
-        proc = subprocess.Popen(
-            [sys.executable, "-c", _PAUSED_TUNE, *_tune_argv(tune_env, killed_out, STEPS)],
-            env=tune_env["env"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err_file, text=True,
-        )  # fmt: skip
-        said, out = wait_for_line(proc, "paused:")
-        if said:
-            proc.send_signal(signal.SIGKILL)
-        out += proc.communicate(timeout=HANG_GUARD_S)[0]
-    child = said + out + err_path.read_text()
+    said, returncode, child = kill_when_paused(
+        _PAUSED_TUNE, _tune_argv(tune_env, killed_out, STEPS), env=tune_env["env"]
+    )
     out = tune_env["root"] / "full"
     stdout = _tune(tune_env, out, STEPS)
-    return {"full": (out, stdout), "killed": (killed_out, proc.returncode, said, child)}
+    return {"full": (out, stdout), "killed": (killed_out, returncode, said, child)}
 
 
 @pytest.fixture(scope="module")

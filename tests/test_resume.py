@@ -19,7 +19,7 @@ import pytest
 from turnpoint_jax.journal import EvalJournal, JournalError, journal_path, output_key, recorded_outputs
 from turnpoint_jax.types import Result
 
-from child import HANG_GUARD_S, wait_for_line
+from child import HANG_GUARD_S, kill_when_paused
 
 REPO = Path(__file__).resolve().parents[1]
 WORLDS = ["utrap:14:seed=4", "gaps:14:seed=4"]
@@ -82,19 +82,11 @@ def runs(tmp_path_factory):
 
     killed = tmp / "killed.json"
     journal = journal_path(killed)
-    err_path = tmp / "killed.stderr"
-    with open(err_path, "w") as err_file:
-        proc = subprocess.Popen(
-            [sys.executable, "-c", _PAUSED_EVAL, *_eval(killed, cache)[3:]],
-            cwd=REPO, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err_file, text=True,
-        )  # fmt: skip
-        # The child says when its journal holds KILL_AT results and waits there; it is killed while it
-        # waits, however fast or slow the machine.
-        said, out = wait_for_line(proc, "paused:")
-        if said:
-            proc.send_signal(signal.SIGKILL)
-        out += proc.communicate(timeout=HANG_GUARD_S)[0]
-    err = err_path.read_text()
+    # The child says when its journal holds KILL_AT results and waits there; it is killed while it waits,
+    # however fast or slow the machine.
+    said, killed_code, child_output = kill_when_paused(
+        _PAUSED_EVAL, _eval(killed, cache)[3:], cwd=REPO, env=env
+    )
     saved = _results_in(journal)
     before_resume = {p.name for p in tmp.iterdir()}
     if journal.exists():
@@ -114,10 +106,10 @@ def runs(tmp_path_factory):
         "whole": whole,
         "killed": killed,
         "journal": journal,
-        "killed_code": proc.returncode,
+        "killed_code": killed_code,
         "saved": saved,
         "said": said,
-        "child_output": said + out + err,
+        "child_output": child_output,
         "before_resume": before_resume,
         "resumed": resumed,
     }
