@@ -39,9 +39,12 @@ def world_arrays(world) -> dict[str, np.ndarray]:
 
 
 def state_arrays(state) -> dict[str, np.ndarray]:
-    """A batched ``SimState`` as a dict of numpy arrays (floats as float64)."""
+    """A batched ``SimState`` of the turning-point planner as one flat dict of numpy arrays (floats as
+    float64): the robot's and the metrics' fields, the planner's remembered side (``memory``) and the key."""
+    fields = {**state.robot._asdict(), **state.metrics._asdict()}
+    fields.update(memory=state.planner.memory, key=state.key)
     out = {}
-    for name, value in zip(state._fields, state, strict=True):
+    for name, value in fields.items():
         a = np.asarray(value)
         out[name] = a.astype(np.float64) if np.issubdtype(a.dtype, np.floating) else a
     return out

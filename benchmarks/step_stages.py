@@ -26,8 +26,8 @@ import numpy as np
 
 from turnpoint_jax.bench import box_worlds
 from turnpoint_jax.corners import extract_corners
-from turnpoint_jax.evaluate import init_states
 from turnpoint_jax.raycast import raycast
+from turnpoint_jax.tps import braked_speed, plan
 from turnpoint_jax.turning_point import corner_distances, passages_too_narrow, search
 from turnpoint_jax.types import PAPER_SETTINGS, Gains, SimConfig
 from turnpoint_jax.world import pack_worlds
@@ -42,7 +42,7 @@ def stages(worlds: int, steps: int) -> dict:
     gains = Gains.paper_dm()
     batch = pack_worlds(box_worlds(worlds, 15, 0))
     keys = jnp.broadcast_to(jax.random.PRNGKey(0), (worlds, 2))
-    states = init_states(batch, keys)
+    states = rollout.init_states(batch, keys, cfg=cfg)
     if steps:
         states = rollout.advance(states, batch, gains, cfg=cfg)
 
@@ -53,7 +53,7 @@ def stages(worlds: int, steps: int) -> dict:
     scans = scan_of(states, batch)
     corners_of = batched(lambda sc: extract_corners(sc, cfg))
     corners, groups = corners_of(scans)
-    search_of = batched(lambda s, w, sc, c, g: search(s.pose, w.goal, sc, c, g, s.memory, gains, cfg))
+    search_of = batched(lambda s, w, sc, c, g: search(s.pose, w.goal, sc, c, g, s.planner.memory, gains, cfg))
     tries = jnp.zeros((worlds, cfg.search.max_segment_tries), jnp.int32)  # beam 0, passed on the left
 
     def b1(s, sc, c, beams):
@@ -61,8 +61,8 @@ def stages(worlds: int, steps: int) -> dict:
         return passages_too_narrow(s.pose, sc.points[beams], beams, sides, c, corner_distances(c), cfg)
 
     b1_of = batched(b1)
-    plan_of = batched(lambda s, w, sc: rollout.plan(s.pose, s.memory, sc, w, gains, cfg))
-    brake_of = batched(lambda s, sc: rollout.braked_speed(s, s.v, s.w, sc, gains.Vmax, cfg))
+    plan_of = batched(lambda s, w, sc: plan(s.pose, s.planner.memory, sc, w.goal, w.start[:2], gains, cfg))
+    brake_of = batched(lambda s, sc: braked_speed(s.robot, s.v, s.w, sc, gains.Vmax, cfg))
     out = {
         "raycast": lambda: scan_of(states, batch),
         "corners": lambda: corners_of(scans),

@@ -43,7 +43,7 @@ from turnpoint_jax.geometry import safe_norm
 from turnpoint_jax.robot import clearance
 from turnpoint_jax.rollout import init_state, step
 from turnpoint_jax.turning_point import DECISION
-from turnpoint_jax.types import Gains, SimConfig, SimState, World
+from turnpoint_jax.types import Gains, RobotState, SimConfig, SimState, World
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -116,7 +116,7 @@ def _damped(state: SimState, damping: Array | None) -> SimState:
     if damping is None:
         return state
     x = _damp(jnp.concatenate([state.pose, state.v[None], state.w[None]]), damping.astype(state.pose.dtype))
-    return state._replace(pose=x[:3], v=x[3], w=x[4])
+    return state._replace(robot=RobotState(pose=x[:3], v=x[3], w=x[4]))
 
 
 def _one_step(
@@ -176,7 +176,7 @@ def surrogate_terms(
     """
     batch = worlds.start.shape[0]
     keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))  # simulate's default keys (no noise)
-    states = jax.vmap(init_state)(worlds, keys)
+    states = jax.vmap(lambda w, k: init_state(w, k, cfg))(worlds, keys)
     zero = jnp.zeros((batch,), worlds.start.dtype)
     carry = _Carry(states, zero, zero)
     total = cfg.num_steps

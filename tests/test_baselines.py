@@ -14,9 +14,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from turnpoint_jax import planner
 from turnpoint_jax.baselines import (
     BASELINES,
-    PLANNERS,
     CVMParams,
     DWAParams,
     VFHParams,
@@ -400,8 +400,8 @@ def test_command_vmaps_and_jits(name):
 
 
 def test_every_params_type_has_vmax_and_the_registry_covers_the_planners():
-    assert PLANNERS == ("tps", "vfh", "cvm", "dwa")
-    for name in PLANNERS:
+    assert planner.names()[:4] == ("tps", "vfh", "cvm", "dwa")
+    for name in planner.names()[:4]:
         p = default_params(name)
         assert "Vmax" in type(p)._fields
         assert float(p.Vmax) == pytest.approx(0.33)

@@ -20,7 +20,8 @@ from turnpoint_jax.control import control_law, error_dynamics, lyapunov, lyapuno
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.raycast import raycast
 from turnpoint_jax.robot import ABEAM, AHEAD, braking_speed, free_travel
-from turnpoint_jax.rollout import braked_speed, clearance_speed, held_turn, init_state, step
+from turnpoint_jax.rollout import init_state, step
+from turnpoint_jax.tps import braked_speed, clearance_speed, held_turn, patience_update
 from turnpoint_jax.turning_point import (
     corridor_free,
     heading_side_ok,
@@ -553,7 +554,8 @@ def _facing_wall(bottom: float, top: float, goal: list[float]):
         }
     )
     world = to_world(spec, segment_capacity=16, circle_capacity=1)
-    return world, init_state(world, jax.random.PRNGKey(0))._replace(v=jnp.float32(0.33))
+    state = init_state(world, jax.random.PRNGKey(0))
+    return world, state._replace(robot=state.robot._replace(v=jnp.float32(0.33)))
 
 
 def _drive(cfg, steps=120):
@@ -575,7 +577,7 @@ def test_paper_robot_at_speed_meets_a_near_wall():
 def test_clearance_brake_stops_short_and_turns_away():
     state = _drive(PAPER.replace(clearance_brake=0.05))
     assert not bool(state.collided)
-    assert float(state.min_clearance) > 0.0
+    assert float(state.metrics.min_clearance) > 0.0
     assert float(state.pose[1]) > 0.6  # past the wall's top end
 
 
@@ -616,12 +618,22 @@ def _pocket_step(cfg, stall, progress_distance=5.0, memory=-1):
         {"name": "t", "bounds": FAR, "start": [0.0, 0.0, 0.0], "goal": [5.0, 0.0], "walls": _POCKET}
     )
     world = to_world(spec, segment_capacity=16, circle_capacity=1)
-    state = init_state(world, jax.random.PRNGKey(0))._replace(
+    state = init_state(world, jax.random.PRNGKey(0), cfg)
+    # The rollout's first step (``started`` false): the search reads the count as given.
+    planner = state.planner._replace(
         memory=jnp.int32(memory),
         stall_steps=jnp.int32(stall),
         progress_distance=jnp.float32(progress_distance),
     )
-    return _step(state, world, Gains.paper_dm(), cfg=cfg)
+    return _step(state._replace(planner=planner), world, Gains.paper_dm(), cfg=cfg)
+
+
+def _counted(new):
+    """(stall steps, distance to beat) after the step ``new`` ended: what the next step's start makes of
+    the count (``tps.patience_update``, from the pose the step ended at)."""
+    p = new.planner
+    stall, progress = patience_update(p, new.pose, jnp.array([5.0, 0.0]), p.memory, p.flipped)
+    return int(stall), float(progress)
 
 
 @pytest.mark.parametrize("stall", [0, 19])
@@ -630,10 +642,9 @@ def test_patience_keeps_the_remembered_side_until_it_runs_out(stall):
     new, rec = _pocket_step(cfg, stall)
     assert int(rec.mode) == MODE_LOCAL_MINIMUM
     np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)  # p_re, RIGHT
-    assert int(new.memory) == -1
+    assert int(new.planner.memory) == -1
     # The robot, starting at rest, moves at most a_max dt * dt = 1.25 mm: nowhere near 5 cm nearer the goal.
-    assert int(new.stall_steps) == stall + 1
-    assert float(new.progress_distance) == 5.0
+    assert _counted(new) == (stall + 1, 5.0)
 
 
 def test_patience_flips_the_remembered_side_after_a_stall():
@@ -641,27 +652,28 @@ def test_patience_flips_the_remembered_side_after_a_stall():
     new, rec = _pocket_step(cfg, stall=20)
     assert int(rec.mode) == MODE_LOCAL_MINIMUM
     np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, 0.8], atol=1e-5)  # p_le, LEFT
-    assert int(new.memory) == 1
+    assert int(new.planner.memory) == 1 and bool(new.planner.flipped)
     # The count restarts from the robot's distance to the goal after the step.
-    assert int(new.stall_steps) == 0
+    stall, progress = _counted(new)
+    assert stall == 0
     expected = math.hypot(5.0 - float(new.pose[0]), float(new.pose[1]))
-    assert float(new.progress_distance) == pytest.approx(expected, abs=1e-5)
+    assert progress == pytest.approx(expected, abs=1e-5)
 
 
 def test_patience_restarts_on_progress_and_is_off_as_printed():
     cfg = SimConfig.create(minimum_patience=_PATIENCE)
     # 5 m from the goal against 5.1 m to beat: progress, the count restarts.
     new, _ = _pocket_step(cfg, stall=10, progress_distance=5.1)
-    assert int(new.stall_steps) == 0 and int(new.memory) == -1
+    assert _counted(new)[0] == 0 and int(new.planner.memory) == -1
     # No side remembered yet: nothing to flip; the local minimum picks the cheaper end, p_re
     # (0.38 + |(5, 0.38)| = 5.39 m against 0.8 + |(5, -0.8)| = 5.86 m).
     new, rec = _pocket_step(cfg, stall=30, memory=0)
     np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)
-    assert int(new.memory) == -1
+    assert int(new.planner.memory) == -1
     # Off (the paper value): the side is kept however long the stall, and the count is not kept.
     new, rec = _pocket_step(SimConfig.create(minimum_patience=None), stall=30)
     np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, -0.38], atol=1e-5)
-    assert int(new.memory) == -1 and int(new.stall_steps) == 30
+    assert int(new.planner.memory) == -1 and int(new.planner.stall_steps) == 30
 
 
 # ---------------------------------------------------------------------------------------------
@@ -671,7 +683,7 @@ def test_patience_restarts_on_progress_and_is_off_as_printed():
 def _held(v_now, w_now, v_cmd, w_cmd, hold=0.05):
     world = to_world(world_from_dict(_ROOM), segment_capacity=8, circle_capacity=1)
     state = init_state(world, jax.random.PRNGKey(0))
-    state = state._replace(v=jnp.float32(v_now), w=jnp.float32(w_now))
+    state = state.robot._replace(v=jnp.float32(v_now), w=jnp.float32(w_now))
     cfg = SimConfig.create(turn_hold=hold)
     return float(held_turn(state, jnp.float32(v_cmd), jnp.float32(w_cmd), cfg))
 
@@ -702,7 +714,11 @@ def test_turn_hold_keeps_the_robot_turning_in_the_pocket():
             {"name": "t", "bounds": FAR, "start": [0.0, 0.0, 0.0], "goal": [5.0, 0.0], "walls": _POCKET}
         )
         world = to_world(spec, segment_capacity=16, circle_capacity=1)
-        state = init_state(world, jax.random.PRNGKey(0))._replace(memory=jnp.int32(1), w=jnp.float32(-0.3))
+        state = init_state(world, jax.random.PRNGKey(0), cfg)
+        state = state._replace(
+            robot=state.robot._replace(w=jnp.float32(-0.3)),
+            planner=state.planner._replace(memory=jnp.int32(1)),
+        )
         new, rec = _step(state, world, Gains.paper_dm(), cfg=cfg)
         np.testing.assert_allclose(np.asarray(rec.turning_point), [0.0, 0.8], atol=1e-5)
         assert float(new.v) == 0.0

@@ -50,12 +50,17 @@ def scenes():
     pose = np.c_[xy, rng.uniform(-np.pi, np.pi, b)].astype(np.float32)
     memory = rng.choice(np.array([0, 0, 1, -1], np.int32), b)
     states = jax.vmap(init_state)(worlds, jnp.broadcast_to(jax.random.PRNGKey(0), (b, 2)))
-    states = states._replace(
+    robot = states.robot._replace(
         pose=jnp.asarray(pose),
-        memory=jnp.asarray(memory),
         v=jnp.asarray(rng.uniform(0.0, 0.3, b), jnp.float32),
         w=jnp.asarray(rng.uniform(-1.0, 1.0, b), jnp.float32),
     )
+    # Mid-run states: the planner started at the world's start (the velocity field's distance travelled).
+    planner = states.planner._replace(
+        memory=jnp.asarray(memory), start=worlds.start[:, :2], started=jnp.ones(b, bool)
+    )
+    metrics = states.metrics._replace(remembered=jnp.asarray(memory))
+    states = states._replace(robot=robot, planner=planner, metrics=metrics)
     return specs, worlds, states
 
 
@@ -86,7 +91,7 @@ def test_step_matches_numpy(scenes, cfg):
     # Every mode is represented, so the comparison covers each branch of the search.
     assert {MODE_STRAIGHT, MODE_TURNING, MODE_LOCAL_MINIMUM} <= set(ref_rec["mode"].tolist())
     same_point = np.linalg.norm(np.asarray(record.turning_point) - ref_rec["turning_point"], axis=1) < 1e-3
-    agree = (mode == ref_rec["mode"]) & same_point & (np.asarray(new.memory) == ref_new["memory"])
+    agree = (mode == ref_rec["mode"]) & same_point & (np.asarray(new.planner.memory) == ref_new["memory"])
     # float32 against float64: a near-tie between two candidates may go either way, rarely.
     assert agree.mean() >= 0.97, [specs[i].name for i in np.flatnonzero(~agree)]
     tol = dict(atol=2e-4, rtol=0)
@@ -98,9 +103,9 @@ def test_step_matches_numpy(scenes, cfg):
     heading = np.asarray(new.pose)[agree, 2] - ref_new["pose"][agree, 2]
     assert np.all(np.abs(np.angle(np.exp(1j * heading))) < 1e-4)
     for name in ("collided", "reached", "done", "local_minima", "escapes", "turning_points"):
-        assert np.array_equal(np.asarray(getattr(new, name))[agree], ref_new[name][agree]), name
+        assert np.array_equal(np.asarray(getattr(new.metrics, name))[agree], ref_new[name][agree]), name
     np.testing.assert_allclose(
-        np.asarray(new.min_clearance)[agree], ref_new["min_clearance"][agree], atol=1e-4
+        np.asarray(new.metrics.min_clearance)[agree], ref_new["min_clearance"][agree], atol=1e-4
     )
 
 

@@ -36,3 +36,15 @@ def test_the_two_opening_commands_name_real_entry_points():
     assert 'pip install ".[test]" && python -m pytest -q' in opening
     # `turnpoint demo` is a subcommand of the installed entry point.
     assert "demo" in cli.build_parser()._subparsers._group_actions[0].choices
+
+
+def test_the_environment_example_runs(capsys):
+    """The go-to-goal policy of "Driving the simulator with your own policy" reaches all four goals."""
+    text = README.read_text(encoding="utf-8")
+    start = text.index("### Driving the simulator with your own policy")
+    (code,) = re.findall(r"```python\n(.*?)```", text[start : text.index("\n## ", start)], re.S)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    assert np.asarray(scope["info"]["reached"]).all()
+    assert not np.asarray(scope["info"]["collided"]).any()
+    assert "True  True  True  True" in capsys.readouterr().out

@@ -36,11 +36,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turnpoint_jax import planner
 from turnpoint_jax.raycast import raycast
 from turnpoint_jax.robots import RobotProfile
 from turnpoint_jax.rollout import advance, init_states
 from turnpoint_jax.sharding import device_summary, machine_summary, replicate, shard_batch, world_mesh
-from turnpoint_jax.types import PLANNERS, Gains, SimConfig, World
+from turnpoint_jax.types import Gains, SimConfig, World
 from turnpoint_jax.world import WorldSpec, pack_worlds, world_from_dict
 
 
@@ -53,7 +54,7 @@ class BenchOptions:
     beams: int = 181  # beams per scan
     boxes: int = 15  # boxes per room: 4 + 4 * boxes wall segments
     repeats: int = 3  # timed calls after the compiling one; the best counts
-    planners: tuple[str, ...] = PLANNERS  # step figures for these planners ("tps" is the main step)
+    planners: tuple[str, ...] = ("tps", "vfh", "cvm", "dwa")  # step figures for these planners
     numpy_worlds: int = 256  # batch of the numpy reference (fewer: it is slow)
     numpy_steps: int = 3  # steps of the numpy reference's timed rollout
     gradient_worlds: int = 64  # batch of the gradient figure
@@ -212,7 +213,7 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
 
     # The full step: ``steps`` steps of every world from its start (what ``evaluate`` runs per chunk).
     log(f"step: {n} worlds x {opts.steps} steps")
-    report["step"] = _step_figures(worlds, keys, gains, cfg, n, opts, report, scans, "tps")
+    report["step"] = _step_figures(worlds, keys, gains, cfg, n, opts, report, scans, cfg.planner)
     report["memory"] = {"peak_rss_mb_after_step": _peak_rss_mb()}
 
     skipped = {"skipped": True}
@@ -235,9 +236,9 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
         log(f"numpy reference: {min(n, opts.numpy_worlds)} worlds")
         report["numpy"] = _numpy_figures(host_worlds, gains, cfg, opts, report)
 
-    report["planners"] = {"tps": report["step"]}
+    report["planners"] = {cfg.planner: report["step"]}  # the main step's planner, measured above
     for name in () if "planners" in opts.skip else opts.planners:
-        if name == "tps":
+        if name == cfg.planner:
             continue
         log(f"planner {name}: {n} worlds x {opts.steps} steps")
         report["planners"][name] = _planner_figures(name, worlds, keys, cfg, n, opts, report, scans)
@@ -250,7 +251,7 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
 def _step_figures(worlds, keys, params, cfg, n, opts, report, scans, name) -> dict[str, Any]:
     cfg = cfg.replace(planner=name)
     params = replicate(params)
-    start = init_states(worlds, keys)
+    start = init_states(worlds, keys, cfg=cfg)
     first, t, states = best_of(lambda: advance(start, worlds, params, cfg=cfg), opts.repeats)
     report["compile_s"][f"step_{name}"] = _round(first - t, 2)
     steps_run = int(np.asarray(states.steps)[:n].sum())
@@ -290,7 +291,7 @@ def _early_exit(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, m
     chunks = -(-cfg.num_steps // cfg.rollout.chunk_steps)
 
     def until_done(worlds):
-        states = init_states(worlds, keys)
+        states = init_states(worlds, keys, cfg=cfg)
         ran = 0
         while ran < chunks:
             states = advance(states, worlds, g, cfg=cfg)
@@ -316,7 +317,7 @@ def _early_exit(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, m
         out[f"chunks_{label}"] = ran
         if label == "arriving":
             out["all_arrived"] = bool(np.asarray(states.reached)[:n].all())
-            out["arrival_s"] = _round(float(np.asarray(states.time_to_goal)[:n].max()), 2)
+            out["arrival_s"] = _round(float(np.asarray(states.metrics.time_to_goal)[:n].max()), 2)
     out["cost_share"] = _round(out["seconds_arriving"] / out["seconds_running"], 3)
     out["horizon_share"] = _round(out["arrival_s"] / cfg.rollout.max_time, 3)
     return out
@@ -386,7 +387,7 @@ def _numpy_figures(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions
     world = ref.world_arrays(sub)
     pose = np.asarray(sub.start, np.float64)
     t_scan = _host_best(lambda: ref.raycast(pose, world, cfg), opts.repeats)
-    states = init_states(World(*(jnp.asarray(a) for a in sub)), jnp.zeros((n, 2), jnp.uint32))
+    states = init_states(World(*(jnp.asarray(a) for a in sub)), jnp.zeros((n, 2), jnp.uint32), cfg=cfg)
     state = ref.state_arrays(states)
     g = ref.gains_dict(gains)
     steps = max(1, min(opts.numpy_steps, opts.steps))
@@ -469,7 +470,7 @@ def format_report(report: dict[str, Any]) -> str:
     else:
         lines.append(f"numpy: {npy['note']}")
     for name, p in report["planners"].items():
-        if name == "tps":
+        if name == report["step"]["planner"]:
             continue
         if "world_steps_per_s" in p:
             lines.append(
@@ -511,5 +512,5 @@ def parse_names(values: Sequence[str], known: Sequence[str], what: str) -> tuple
 
 
 def parse_planners(values: Sequence[str]) -> tuple[str, ...]:
-    """Planner names from ``--planners``, checked against ``PLANNERS``."""
-    return parse_names(values, PLANNERS, "planner")
+    """Planner names from ``--planners``, checked against the registered planners."""
+    return parse_names(values, planner.names(), "planner")

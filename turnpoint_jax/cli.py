@@ -42,6 +42,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import TextIO
 
+from turnpoint_jax import planner as planners_registry
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, evaluate, world_setting
 from turnpoint_jax.files import InputError
 from turnpoint_jax.gains_io import (
@@ -78,7 +79,7 @@ from turnpoint_jax.robots import DEFAULT_ROBOT, RobotProfile, load_robot, robot_
 from turnpoint_jax.sharding import MAX_CPU_DEVICES
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.turning_point import parse_settings
-from turnpoint_jax.types import PLANNERS, Gains, SimConfig
+from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import (
     COORDINATE_LIMIT,
     MAX_HORIZON,
@@ -236,7 +237,7 @@ class _DefaultGains(str):
 def _planner_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--planner",
-        choices=PLANNERS,
+        choices=planners_registry.names(),
         default="tps",
         help="the turning-point method (tps, default) or a baseline in the same simulator: vector field "
         "histogram (vfh), curvature velocity method (cvm), dynamic window approach (dwa)",
@@ -323,7 +324,7 @@ def _planner_params(args: argparse.Namespace, profile: RobotProfile | None = Non
     from turnpoint_jax.baselines import DEFAULT_PARAMS, load_params
 
     planner = args.planner
-    if planner == "tps":
+    if planners_registry.get(planner).tuned_presets:
         return _tuned_gains(args, profile)
     given = not isinstance(args.gains, _DefaultGains)
     params = load_params(planner, args.gains if given else None)
@@ -411,9 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_compare.add_argument(
         "--planners",
         type=_planners,
-        default=PLANNERS,
+        default=planners_registry.names(),
         metavar="LIST",
-        help=f"comma-separated planners, in table order (default: {','.join(PLANNERS)})",
+        help=f"comma-separated planners, in table order (default: {','.join(planners_registry.names())})",
     )
     common(p_compare, plot=True)
     p_compare.add_argument("--csv", metavar="OUT.csv", help="write one row per planner and world as CSV")
@@ -707,7 +708,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     _check_outputs(args.force, args.json, args.plot, animate_path=args.animate)
     if args.plot_step is not None and args.plot is None:
         raise CliError("--plot-step needs --plot")
-    if args.plot_step is not None and args.planner != "tps":
+    if args.plot_step is not None and not planners_registry.get(args.planner).turning_points:
         raise CliError(f"--plot-step draws the turning-point search, not the {args.planner} planner")
     cfg, gains = _with_robot(profile, _config(args.max_time, record=True, settings=args.settings), gains)
     cfg, gains = world_setting(spec, cfg.replace(planner=args.planner), gains)
@@ -736,7 +737,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         ("world", f"{spec.name} ({spec.source})"),
         *(
             [("gains", args.gains), ("settings", args.settings)]
-            if args.planner == "tps"
+            if planners_registry.get(args.planner).tuned_presets
             else [("planner", args.planner), ("params", args.gains)]
         ),
         ("outcome", outcome(s)),
@@ -768,7 +769,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         ),
         ("turning points", f"{len(report['turning_points'])} distinct"),
     ]
-    if args.planner != "tps":  # a baseline has no modes and no turning points
+    if not planners_registry.get(args.planner).turning_points:  # no modes and no turning points
         lines = [(k, v) for k, v in lines if k not in ("modes [steps]", "turning points")]
     width = max(len(k) for k, _ in lines)
     for key, value in lines:
@@ -890,7 +891,7 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         _warn(f"{w['name']}: non-finite result ({', '.join(w['non_finite'])}); flagged 'non_finite'")
     which = (
         f"gains {args.gains}, settings {args.settings}"
-        if args.planner == "tps"
+        if planners_registry.get(args.planner).tuned_presets
         else f"planner {args.planner}, params {args.gains}"
     )
     print(
@@ -1063,11 +1064,12 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
 
     profile = _robot(args)
     planners = tuple(args.planners)
-    if "tps" not in planners and not isinstance(args.gains, _DefaultGains):
+    tuned = [name for name in planners if planners_registry.get(name).tuned_presets]
+    if not tuned and not isinstance(args.gains, _DefaultGains):
         raise CliError("--gains names the turning-point method's gains, and --planners leaves out tps")
     params, names = {}, {}
     for name in planners:  # --gains is the turning-point method's; the baselines run their defaults
-        if name == "tps":
+        if name in tuned:
             params[name] = _tuned_gains(args, profile)
             names[name] = args.gains
         else:
@@ -1095,7 +1097,7 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
         [s for u in suites for s in u.specs], cfg, params[planners[0]], profile
     )
     runs = ", ".join(f"{p} {timing[p]['seconds']:.1f} s" for p in planners)
-    gains = f", gains {args.gains}, settings {args.settings}" if "tps" in planners else ""
+    gains = f", gains {args.gains}, settings {args.settings}" if tuned else ""
     print(
         f"planners {','.join(planners)}{gains}, horizon {cfg.rollout.max_time:g} s, "
         f"{n} worlds in {len(suites)} suite(s): {runs}",

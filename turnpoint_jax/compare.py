@@ -25,8 +25,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from turnpoint_jax.baselines import PLANNERS
-from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, _shortest_path_pool, evaluate, world_setting
+from turnpoint_jax import planner
+from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, evaluate, shortest_path_pool, world_setting
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.metrics import bootstrap_interval
 from turnpoint_jax.results import format_table
@@ -34,8 +34,6 @@ from turnpoint_jax.types import SimConfig
 
 SMALL_SUITE = 8  # worlds: a suite this small is tabulated world by world, as the paper's Tables 3-4
 
-#: Row names of the tables.
-SHORT_TITLES = {"tps": "TPS (turning point)", "vfh": "VFH+", "cvm": "CVM", "dwa": "DWA"}
 #: Row names of the paper's own rows (its Tables 3-4 name the baselines so).
 PAPER_TITLES = {"tps": "paper: proposed method", "cvm": "paper: curvature velocity", "vfh": "paper: VFH"}
 
@@ -56,10 +54,10 @@ def parse_planners(text: str) -> tuple[str, ...]:
     """
     names = tuple(n.strip() for n in text.split(","))
     if not names or any(not n for n in names):
-        raise ValueError(f"expected a comma-separated list of planners ({', '.join(PLANNERS)}), got {text!r}")
+        known = ", ".join(planner.names())
+        raise ValueError(f"expected a comma-separated list of planners ({known}), got {text!r}")
     for n in names:
-        if n not in PLANNERS:
-            raise ValueError(f"unknown planner {n!r} (known: {', '.join(PLANNERS)})")
+        planner.get(n)  # ValueError naming the known planners
     if len(set(names)) != len(names):
         raise ValueError(f"a planner is named twice in {text!r}")
     return names
@@ -70,7 +68,7 @@ def shortest_lengths(suites: Sequence[Suite], cfg: SimConfig, params: NamedTuple
     from turnpoint_jax.shortest_path import shortest_path_length
 
     specs = [spec for suite in suites for spec in suite.specs]
-    pool = _shortest_path_pool(len(specs))
+    pool = shortest_path_pool(len(specs))
     try:
         futures = {
             i: pool.submit(shortest_path_length, spec, world_setting(spec, cfg, params)[0].robot.radius)
@@ -113,8 +111,8 @@ def compare(
 
     Args:
       suites: labelled groups of worlds.
-      planners: planner names (``turnpoint_jax.types.PLANNERS``), in table order.
-      params: each planner's parameters (``Gains`` for "tps").
+      planners: registered planner names (``turnpoint_jax.planner.names``), in table order.
+      params: each planner's parameters (its ``params_type``).
       cfg: the base configuration; its ``planner`` is replaced by each planner in turn.
       names: where each planner's parameters came from (a preset or file name), for the report.
       chunk: slots of the streaming batch.
@@ -214,7 +212,7 @@ def worlds_table(report: Mapping[str, Any], label: str) -> str:
     headers = ["planner"] + [h for w in names for h in (f"{w} path [m]", f"{w} time [s]")]
     rows: list[list[Any]] = []
     for n in report["planners"]:
-        cells: list[Any] = [SHORT_TITLES[n]]
+        cells: list[Any] = [planner.get(n).short_title]
         for r in (r for r in report["worlds"][n] if r["suite"] == label):
             cells += [f"{r['path_length_m']:.2f}", _outcome_cell(r)]
         rows.append(cells)
@@ -278,14 +276,14 @@ def rates_table(report: Mapping[str, Any], label: str) -> str:
         f"time [s] ({common['n']} common)",
         "path / shortest",
         "speed / Vmax",
-        f"{SHORT_TITLES[first].split()[0]} shorter / faster",
+        f"{planner.get(first).short_title.split()[0]} shorter / faster",
     ]
     rows = []
     for n in report["planners"]:
         st = block["planners"][n]
         rows.append(
             [
-                SHORT_TITLES[n],
+                planner.get(n).short_title,
                 st["n"],
                 _rate(st, "success"),
                 _rate(st, "collision"),
@@ -306,7 +304,8 @@ def rates_table(report: Mapping[str, Any], label: str) -> str:
     return (
         table + "\nrates: fraction [95% Wilson interval]; path, time: means [95% interval] over the worlds "
         "every planner reached; path / shortest: median over reached worlds; speed / Vmax: median over all; "
-        f"shorter / faster: common worlds where {SHORT_TITLES[first]}'s path was shorter, its time shorter"
+        f"shorter / faster: common worlds where {planner.get(first).short_title}'s path was shorter, "
+        "its time shorter"
     )
 
 

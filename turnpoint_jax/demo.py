@@ -29,6 +29,7 @@ from typing import Any, TextIO
 import jax
 import numpy as np
 
+from turnpoint_jax import planner
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, evaluate, world_setting
 from turnpoint_jax.files import check_writable
 from turnpoint_jax.results import (
@@ -53,7 +54,9 @@ DEMO_SUITE: tuple[tuple[str, int], ...] = (
     ("random", 2014),
 )
 DEMO_WORLDS = 1000
-DEMO_PLANNERS = ("tps", "vfh", "cvm", "dwa")
+#: The planner the demo is about (its gains are ``gains``; the others run their defaults beside it).
+METHOD = "tps"
+DEMO_PLANNERS = (METHOD, "vfh", "cvm", "dwa")
 DEFAULT_FOLDER = "turnpoint-demo"
 ANIMATED_WORLD = "paper_2a"  # the U-trap escape: the method's signature behaviour
 
@@ -159,9 +162,7 @@ def paper_comparison(
     print(file=out)
     write_json_atomic(report, folder / "paper_comparison.json")
 
-    from turnpoint_jax.baselines import PLANNER_TITLES
-
-    by_planner = {PLANNER_TITLES.get(p, p): {"worlds": report["worlds"][p]} for p in planners}
+    by_planner = {planner.get(p).title: {"worlds": report["worlds"][p]} for p in planners}
     save_figure(paper_tables_figure(by_planner), folder / "paper_tables.png")
     for spec in suite.specs:
         tracks, radius = {}, None
@@ -169,7 +170,7 @@ def paper_comparison(
             records, results, c, g = _recorded(spec, params[name], cfg.replace(planner=name))
             tracks[name] = track(records, results, c)
             radius = c.robot.radius
-            if name == "tps":
+            if planner.get(name).turning_points:  # the method's own figures
                 plot_rollout(spec, records, results, c, g, folder / f"{spec.name}.png")
                 if spec.name == suite.specs[0].name:  # the velocity field around its first turning point
                     tps = distinct_turning_points(trajectory(records, c))
@@ -286,16 +287,16 @@ def run_demo(
     """
     from turnpoint_jax.baselines import DEFAULT_PARAMS, default_params
 
-    if "tps" not in planners:
-        raise DemoError("--planners must include tps (the demo is about the turning-point method)")
-    planners = ("tps", *[p for p in planners if p != "tps"])
+    if METHOD not in planners:
+        raise DemoError(f"--planners must include {METHOD} (the demo is about the turning-point method)")
+    planners = (METHOD, *[p for p in planners if p != METHOD])
     specs = suite_specs(worlds)
     folder = choose_folder(out_folder, force=force)
-    params = {p: gains if p == "tps" else default_params(p) for p in planners}
+    params = {p: gains if p == METHOD else default_params(p) for p in planners}
     if robot is not None:
         for p in planners:
             cfg, params[p] = robot.apply(cfg, params[p])
-    names = {p: gains_name if p == "tps" else DEFAULT_PARAMS for p in planners}
+    names = {p: gains_name if p == METHOD else DEFAULT_PARAMS for p in planners}
     start = time.perf_counter()
 
     def note(message: str) -> None:

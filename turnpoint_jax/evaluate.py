@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from turnpoint_jax import planner
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.metrics import suite_statistics
 from turnpoint_jax.results import config_dict, summary, unbatch, world_row
@@ -173,7 +174,7 @@ def run_worlds(
     upcoming = iter(range(first, len(specs)))
     host_worlds = pack(slot_world)  # numpy copy, rows replaced as slots are refilled
     worlds = shard_batch(host_worlds, mesh)
-    states = init_states(worlds, keys)
+    states = init_states(worlds, keys, cfg=cfg)
     while any(i >= 0 for i in slot_world):
         states = advance(states, worlds, gains, cfg=cfg)
         done = np.asarray(states.done)
@@ -194,7 +195,7 @@ def run_worlds(
             worlds = shard_batch(host_worlds, mesh)
             mask = np.zeros(size, bool)
             mask[refill] = True
-            states = _restart(shard_batch(mask, mesh), init_states(worlds, keys), states)
+            states = _restart(shard_batch(mask, mesh), init_states(worlds, keys, cfg=cfg), states)
 
 
 @jax.jit
@@ -220,7 +221,7 @@ def _journal_lengths(journal, futures: dict, *, wait: bool) -> None:
 _PROCESS_POOL_WORLDS = 256  # from this many worlds, shortest paths run in worker processes
 
 
-def _shortest_path_pool(n: int):
+def shortest_path_pool(n: int):
     """Workers for the shortest paths (host numpy work that runs beside the JAX rollouts).
 
     Few worlds: one thread. Many: a process per core (started by spawn, which is safe beside JAX's
@@ -254,7 +255,7 @@ def evaluate(
 
     Args:
       suites: labelled groups of worlds.
-      gains: the planner's parameters, ``Gains`` for ``cfg.planner == "tps"`` (a world's robot profile may
+      gains: the planner's parameters, ``Gains`` for the turning-point method (a world's robot profile may
         replace Vmax).
       cfg: the base configuration (a world's profile may replace radius and horizon).
       gains_name: preset name or file the gains came from, for the report.
@@ -291,7 +292,7 @@ def evaluate(
         # Worlds run in batches of one capacity class: a world's result never depends on the others.
         settings.setdefault((c, float(g.Vmax), capacity_class(spec)), []).append(i)
 
-    pool = _shortest_path_pool(len(entries)) if shortest else None
+    pool = shortest_path_pool(len(entries)) if shortest else None
     try:
         return _evaluate(
             entries,
@@ -375,7 +376,7 @@ def _evaluate(
         rows.append(world_row(spec, results[i], vmax=float(g.Vmax), shortest=length, suite=label))
     labels = list(dict.fromkeys(label for label, _ in entries))
     report = {
-        ("gains" if cfg.planner == "tps" else "params"): gains_to_dict(gains),
+        planner.get(cfg.planner).params_key: gains_to_dict(gains),
         "config": config_dict(cfg, gains_name),
         "summary": summary(rows),
         "suites": {label: suite_statistics([r for r in rows if r["suite"] == label]) for label in labels},

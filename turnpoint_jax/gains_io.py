@@ -111,6 +111,22 @@ def gains_robot(d: Any, source: str = "<dict>") -> str | None:
     return name
 
 
+def finite_number(source: str, key: str, raw: Any) -> float:
+    """A parameter's value as a finite float (numpy scalars taken), or ``GainsError`` naming the problem.
+
+    Shared by the gains and the baselines' parameters (``baselines.params``)."""
+    raw = scalar_item(raw)
+    if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
+        raise GainsError(source, key, f"expected a number, got {_type_name(raw)}")
+    try:
+        x = float(raw)
+    except OverflowError:
+        raise GainsError(source, key, "number is too large to be finite") from None
+    if not math.isfinite(x):
+        raise GainsError(source, key, f"must be finite, got {x}")
+    return x
+
+
 def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
     """Validate a gains object and build ``Gains`` (float32 scalars).
 
@@ -133,16 +149,7 @@ def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
         raise GainsError(source, missing[0], f"missing key (a gains file needs all of {', '.join(fields)})")
     values: dict[str, float] = {}
     for key in fields:
-        raw = d[key]
-        raw = scalar_item(raw)
-        if isinstance(raw, bool) or not isinstance(raw, numbers.Real):
-            raise GainsError(source, key, f"expected a number, got {_type_name(raw)}")
-        try:
-            x = float(raw)
-        except OverflowError:
-            raise GainsError(source, key, "number is too large to be finite") from None
-        if not math.isfinite(x):
-            raise GainsError(source, key, f"must be finite, got {x}")
+        x = finite_number(source, key, d[key])
         if key in _POSITIVE and x <= 0.0:
             raise GainsError(source, key, f"must be > 0, got {x}")
         if key in _NON_NEGATIVE and x < 0.0:

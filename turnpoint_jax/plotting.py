@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
 
+from turnpoint_jax import planner
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.files import atomic_write
 from turnpoint_jax.geometry import safe_norm
@@ -39,7 +40,7 @@ from turnpoint_jax.results import (
     single_result,
     trajectory,
 )
-from turnpoint_jax.rollout import plan
+from turnpoint_jax.tps import plan
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
     MODE_STRAIGHT,
@@ -460,7 +461,7 @@ def padded_world(spec: WorldSpec):
 def _planner_view(pose, memory, world, gains, cfg):
     scan = raycast(pose, world, cfg)
     corners, groups = extract_corners(scan, cfg)
-    return scan, corners, groups, plan(pose, memory, scan, world, gains, cfg)
+    return scan, corners, groups, plan(pose, memory, scan, world.goal, world.start[:2], gains, cfg)
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -499,10 +500,10 @@ def step_view(
 ) -> StepView:
     """The scan, groups, corners, free segments and planner decision at ``pose``.
 
-    Recomputed with ``raycast``, ``corners.extract_corners`` and ``rollout.plan`` (the search and the via
-    pose), exactly as the rollout's step computes them, but without range noise. For a baseline planner
-    (``cfg.planner`` other than "tps") the scan and its segmentation are the same and the decision is
-    the straight line to the goal (``v_nv`` NaN), as its records hold.
+    Recomputed with ``raycast``, ``corners.extract_corners`` and ``tps.plan`` (the search and the via
+    pose), exactly as the rollout's step computes them, but without range noise. For a planner without
+    turning points (``Planner.turning_points`` false) the scan and its segmentation are the same and the
+    decision is the straight line to the goal (``v_nv`` NaN), as its records hold.
 
     Args:
         spec: the world.
@@ -516,7 +517,7 @@ def step_view(
     pose = jnp.asarray(pose, jnp.float32)
     gains = jax.tree.map(lambda g: jnp.asarray(g, jnp.float32), gains)
     world = padded_world(spec)
-    if getattr(cfg, "planner", "tps") == "tps":
+    if planner.get(getattr(cfg, "planner", "tps")).turning_points:
         scan, corners, groups, p = _planner_view(pose, jnp.int32(memory), world, gains, cfg)
         turning_point, via, mode, v_nv = p.turning_point, p.via, int(p.mode), float(p.v_nv)
     else:  # a baseline planner: the same scan and segmentation, no turning point (as its records hold)
@@ -1199,15 +1200,6 @@ def paper_tables_figure(reports, *, reference: Mapping[str, Mapping[str, tuple]]
     return fig
 
 
-#: Colour and line style of each planner in comparison figures (colour and dash both tell them apart).
-PLANNER_STYLE: dict[str, tuple[str, str]] = {
-    "tps": (BLUE, "-"),
-    "vfh": (ORANGE, "--"),
-    "cvm": (GREEN, "-."),
-    "dwa": (PURPLE, ":"),
-}
-
-
 @styled
 def compare_figure(
     spec: WorldSpec,
@@ -1223,17 +1215,17 @@ def compare_figure(
         tracks: ``{planner: (xy, outcome)}``: (N, 2) [m] positions from start to final pose, and a short
             outcome text for the legend ("reached 25.3 s, 8.12 m").
         radius: [m] robot radius: a disc is drawn at each final position (None: a dot).
-        titles: legend names of the planners (default ``turnpoint_jax.baselines.PLANNER_TITLES``).
+        titles: legend names of the planners (default: each registered planner's ``title``).
     """
-    from turnpoint_jax.baselines import PLANNER_TITLES
-
-    titles = {**PLANNER_TITLES, **(titles or {})}
+    titles = {**{n: planner.get(n).title for n in planner.names()}, **(titles or {})}
     fig = Figure(figsize=(7.6, 7.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     plot_world(spec, ax)
     for i, (name, (xy, text)) in enumerate(tracks.items()):
-        colour, dash = PLANNER_STYLE.get(name, (PALETTE[i % len(PALETTE)], "-"))
+        colour, dash = (
+            planner.get(name).style if name in planner.names() else (PALETTE[i % len(PALETTE)], "-")
+        )
         xy = np.asarray(xy, np.float64).reshape(-1, 2)
         label = f"{titles.get(name, name)}: {text}"
         ax.plot(xy[:, 0], xy[:, 1], color=colour, linestyle=dash, linewidth=2.0, zorder=4, label=label)

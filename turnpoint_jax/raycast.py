@@ -213,3 +213,18 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
         ranges = jnp.where(hit, jnp.clip(ranges + noise, 0.0, cfg.scanner.max_range), ranges)
     points = jnp.stack([ox + ranges * dx, oy + ranges * dy], axis=-1)
     return Scan(ranges=ranges, hit=hit, angles=pose[2] + offsets, points=points)
+
+
+def place_scan(pose: Array, ranges: Array, hit: Array, cfg: SimConfig) -> Scan:
+    """The scan of ``ranges`` (K,) and ``hit`` (K,) placed in the world frame as seen from ``pose`` (3,).
+
+    The same arithmetic as ``raycast``'s last lines: at the pose the ranges were taken from it gives
+    ``raycast``'s scan bit for bit; at a pose estimate it is the scan the robot believes it sees.
+    """
+    k = cfg.scanner.num_beams
+    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
+    dx, dy = (c * oc - s * os_)[:k], (s * oc + c * os_)[:k]
+    points = jnp.stack([pose[0] + ranges * dx, pose[1] + ranges * dy], axis=-1)
+    return Scan(ranges=ranges, hit=hit, angles=pose[2] + offsets[:k], points=points)

@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from turnpoint_jax import planner
 from turnpoint_jax.files import atomic_write_text, check_writable
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.types import (
@@ -243,7 +244,7 @@ def run_report(
     rows = np.column_stack([traj.t, traj.pose, traj.v, traj.w, traj.mode]) if len(traj.t) else []
     return {
         "world": {"name": spec.name, "source": spec.source},
-        ("gains" if cfg.planner == "tps" else "params"): gains_to_dict(gains),
+        planner.get(cfg.planner).params_key: gains_to_dict(gains),
         "config": config_dict(cfg, gains_name),
         "summary": world_row(spec, r, vmax=float(gains.Vmax), shortest=shortest, suite=suite),
         "mode_steps": {

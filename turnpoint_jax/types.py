@@ -10,10 +10,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 from jax import Array
+
+from turnpoint_jax.registry import names as planner_names
 
 # Modes of the turning-point search (the paper's sections 2-3).
 MODE_STRAIGHT = 0  # corridor to the goal is free: p_nv = p_g
@@ -100,9 +102,6 @@ PAPER_GAINS: dict[str, float] = {
 
 #: The most free segments A2-B1 can try in one step (``Search.max_segment_tries``).
 MAX_SEGMENT_TRIES = 31
-
-#: Planners a rollout can run: the turning-point method and the baselines (turnpoint_jax.baselines).
-PLANNERS = ("tps", "vfh", "cvm", "dwa")
 
 
 def _check_whole(name: str, value, low: int) -> None:
@@ -268,8 +267,8 @@ class SimConfig:
         for part, kind in _PARTS.items():
             if not isinstance(getattr(self, part), kind):
                 raise TypeError(f"{part}: expected a {kind.__name__}, got {getattr(self, part)!r}")
-        if self.planner not in PLANNERS:
-            raise ValueError(f"unknown planner {self.planner!r} (known: {', '.join(PLANNERS)})")
+        if self.planner not in planner_names():  # turnpoint_jax.planner.register adds to them
+            raise ValueError(f"unknown planner {self.planner!r} (known: {', '.join(planner_names())})")
         if not 1 <= self.num_steps < 2**31:  # the step counter is an int32
             max_time, dt = self.rollout.max_time, self.robot.dt
             raise ValueError(f"max_time: {max_time!r} s at dt {dt!r} s is {self.num_steps} steps")
@@ -364,13 +363,28 @@ class TurningPoint(NamedTuple):
     memory: Array  # () int32, remembered local-minimum side (0: none yet)
 
 
-class SimState(NamedTuple):
-    """Carry of a rollout."""
+class RobotState(NamedTuple):
+    """The robot's true motion state."""
 
     pose: Array  # (3,) [m, m, rad]
     v: Array  # () [m/s] linear speed applied in the last step
     w: Array  # () [rad/s] angular speed applied in the last step
-    memory: Array  # () int32 remembered local-minimum side (the weight method)
+
+
+class Observation(NamedTuple):
+    """What a planner sees at one step (``observe.observe``): the one input of ``Planner.act``."""
+
+    scan: Array  # (K,) [m] the ranges, max_range where a beam returns nothing
+    goal: Array  # (2,) [m] the goal in the robot's frame (x ahead, y to the left), from ``pose``
+    velocity: Array  # (2,) [m/s, rad/s] the robot's v and w (odometry)
+    pose: Array  # (3,) [m, m, rad] the pose the robot believes it has (its true pose without pose noise)
+    target: Array  # (2,) [m] the goal in the world frame
+    rays: Scan  # the scan placed in the world frame from ``pose`` (what the geometry of the planners reads)
+
+
+class Metrics(NamedTuple):
+    """The running figures of one rollout (``Result`` is made of them)."""
+
     steps: Array  # () int32 control steps taken while running
     t: Array  # () [s] time elapsed while running (steps * dt)
     done: Array  # () bool
@@ -385,9 +399,30 @@ class SimState(NamedTuple):
     escapes: Array  # () int32 times a remembered local-minimum side was released (corridor free again)
     turning_points: Array  # () int32 turning points used (a new one: more than 5 cm from the last)
     last_turning_point: Array  # (2,) [m] the turning point of the last non-straight step
-    stall_steps: Array  # () int32 steps with a remembered side and no progress (``minimum_patience``)
-    progress_distance: Array  # () [m] distance to the goal to beat for progress (``minimum_patience``)
-    key: Array  # PRNG key for range noise
+    remembered: Array  # () int32 the remembered side the planner reported last step (0: none)
+
+
+class SimState(NamedTuple):
+    """Carry of a rollout: the robot, the planner's own state, the metrics and the PRNG key.
+
+    The planner's state is whatever its ``init`` returns (``tps.TPSState`` for the turning-point method,
+    ``()`` for a planner without memory). ``pose``, ``v``, ``w``, ``done``, ``reached``, ``collided``,
+    ``steps`` and ``t`` read through to the robot and the metrics.
+    """
+
+    robot: RobotState
+    planner: Any
+    metrics: Metrics
+    key: Array  # PRNG key of the sensor models (range noise)
+
+    pose = property(lambda self: self.robot.pose)
+    v = property(lambda self: self.robot.v)
+    w = property(lambda self: self.robot.w)
+    done = property(lambda self: self.metrics.done)
+    reached = property(lambda self: self.metrics.reached)
+    collided = property(lambda self: self.metrics.collided)
+    steps = property(lambda self: self.metrics.steps)
+    t = property(lambda self: self.metrics.t)
 
 
 class StepRecord(NamedTuple):

@@ -44,6 +44,7 @@ from turnpoint_jax.baselines.common import (
     goal_in_robot_frame,
     scan_in_robot_frame,
 )
+from turnpoint_jax.baselines.params import baseline_planner
 from turnpoint_jax.types import Scan, SimConfig
 
 NUM_V = 7  # translational-speed samples across the acceleration window
@@ -81,6 +82,18 @@ DEFAULTS: dict[str, float] = {
 
 #: Named parameter sets (``--gains NAME`` with ``--planner cvm``).
 PRESETS: dict[str, dict[str, float]] = {"default": DEFAULTS}
+
+#: Lower bound of each field and whether it is strict (> rather than >=).
+BOUNDS: dict[str, tuple[float, bool]] = {
+    "Vmax": (0.0, True),
+    "alpha1": (0.0, False),
+    "alpha2": (0.0, False),
+    "alpha3": (0.0, False),
+    "L": (0.0, True),
+    "Tc": (0.0, False),
+    "margin": (0.0, False),
+    "T_accel": (0.0, True),
+}
 
 
 class Evaluation(NamedTuple):
@@ -132,3 +145,16 @@ def command(
     """
     ev = evaluate(pose, v, w, scan, goal, params, cfg)
     return best_admissible(ev.v, ev.w, ev.admissible, ev.score, w)
+
+
+PLANNER = baseline_planner(
+    name="cvm",
+    title="curvature velocity method",
+    short_title="CVM",
+    style=("#009E73", "-."),  # green, dash-dot
+    params_type=CVMParams,
+    defaults=DEFAULTS,
+    presets=PRESETS,
+    bounds=BOUNDS,
+    command=command,
+)

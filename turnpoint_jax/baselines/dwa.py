@@ -51,6 +51,7 @@ from turnpoint_jax.baselines.common import (
     goal_in_robot_frame,
     scan_in_robot_frame,
 )
+from turnpoint_jax.baselines.params import baseline_planner
 from turnpoint_jax.geometry import safe_atan2, wrap_angle
 from turnpoint_jax.types import Scan, SimConfig
 
@@ -89,6 +90,17 @@ DEFAULTS: dict[str, float] = {
 PRESETS: dict[str, dict[str, float]] = {
     "default": DEFAULTS,
     "paper": {**DEFAULTS, "alpha": 2.0, "beta": 0.2, "gamma": 0.2},
+}
+
+#: Lower bound of each field and whether it is strict (> rather than >=).
+BOUNDS: dict[str, tuple[float, bool]] = {
+    "Vmax": (0.0, True),
+    "alpha": (0.0, False),
+    "beta": (0.0, False),
+    "gamma": (0.0, False),
+    "dist_cap": (0.0, True),
+    "margin": (0.0, False),
+    "interval": (0.0, True),
 }
 
 
@@ -167,3 +179,16 @@ def command(
     """
     ev = evaluate(pose, v, w, scan, goal, params, cfg)
     return best_admissible(ev.v, ev.w, ev.admissible, ev.score, w)
+
+
+PLANNER = baseline_planner(
+    name="dwa",
+    title="dynamic window approach",
+    short_title="DWA",
+    style=("#CC79A7", ":"),  # purple, dotted
+    params_type=DWAParams,
+    defaults=DEFAULTS,
+    presets=PRESETS,
+    bounds=BOUNDS,
+    command=command,
+)

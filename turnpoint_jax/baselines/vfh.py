@@ -39,6 +39,7 @@ import numpy as np
 from jax import Array
 
 from turnpoint_jax.baselines.common import arrival_speed, goal_in_robot_frame, scan_in_robot_frame
+from turnpoint_jax.baselines.params import baseline_planner
 from turnpoint_jax.geometry import safe_atan2, safe_norm, wrap_angle
 from turnpoint_jax.types import Scan, SimConfig
 
@@ -82,6 +83,21 @@ DEFAULTS: dict[str, float] = {
 
 #: Named parameter sets (``--gains NAME`` with ``--planner vfh``).
 PRESETS: dict[str, dict[str, float]] = {"default": DEFAULTS}
+
+#: Lower bound of each field and whether it is strict (> rather than >=).
+BOUNDS: dict[str, tuple[float, bool]] = {
+    "Vmax": (0.0, True),
+    "window": (0.0, True),
+    "safety": (0.0, False),
+    "a": (1.0, False),
+    "threshold": (0.0, False),
+    "wide": (0.0, True),
+    "mu1": (0.0, False),
+    "mu2": (0.0, False),
+    "mu3": (0.0, False),
+    "h_m": (0.0, True),
+    "k_steer": (0.0, True),
+}
 
 
 def sector_centres(cfg: SimConfig) -> jnp.ndarray:
@@ -216,3 +232,16 @@ def command(
     v_cmd = params.Vmax * slow * jnp.maximum(1.0 - jnp.abs(w_cmd) / cfg.robot.w_max, 0.0)
     v_cmd = jnp.minimum(v_cmd, arrival_speed(d_goal, bearing, cfg.robot.w_max))
     return v_cmd, w_cmd
+
+
+PLANNER = baseline_planner(
+    name="vfh",
+    title="vector field histogram (VFH+)",
+    short_title="VFH+",
+    style=("#E69F00", "--"),  # orange, dashed
+    params_type=VFHParams,
+    defaults=DEFAULTS,
+    presets=PRESETS,
+    bounds=BOUNDS,
+    command=command,
+)
