@@ -172,6 +172,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         f"({_DEFAULTS.zo_sigma:g})",
     )
     p.add_argument(
+        "--noise-samples",
+        type=_positive_int_up_to(MAX_POPULATION),
+        default=1,
+        metavar="K",
+        help="average the training objective over K draws of the robot's noise per world (domain "
+        "randomisation; needs a robot with range, command or pose noise, --robot FILE) (default: 1)",
+    )
+    p.add_argument(
         "--population",
         type=_positive_int_up_to(MAX_POPULATION),
         default=_DEFAULTS.population,
@@ -291,6 +299,12 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         raw0 = from_gains(start, space, source=args.gains)
     except BoundsError as e:
         raise _cli_error(str(e)) from None
+    if args.noise_samples > 1 and not cfg.noisy():
+        raise _cli_error(
+            f"--noise-samples {args.noise_samples}: the robot has no noise to draw (give --robot a file "
+            "with scanner.range_noise_m, command_noise_v_mps, command_noise_w_radps, pose_noise_m or "
+            "pose_noise_rad)"
+        )
     if args.decay > 1.0:
         raise _cli_error(f"--decay: must be in (0, 1], got {args.decay:g}")
     hyper = Hyper(
@@ -314,7 +328,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         start=start,
         space=space,
         cfg=cfg,
-        scfg=SurrogateConfig(),
+        scfg=SurrogateConfig(noise_samples=args.noise_samples),
         hyper=hyper,
         robot=_robot_name(train, robot),
     )

@@ -58,6 +58,15 @@ class SurrogateConfig:
     chunk: int = 50  # steps per chunk (a batch whose rollouts are all done skips the rest, chunk by chunk)
     remat_step: bool = True  # rematerialise each step (reverse mode keeps its carry, not its intermediates)
     remat_chunk: bool = False  # also rematerialise each chunk (a carry per chunk, one more forward pass)
+    noise_samples: int = 1  # noise draws per world, averaged (domain randomisation; the robot's noise)
+
+    def __post_init__(self) -> None:
+        if (
+            isinstance(self.noise_samples, bool)
+            or not isinstance(self.noise_samples, int)
+            or self.noise_samples < 1
+        ):
+            raise ValueError(f"noise_samples: expected a whole number >= 1, got {self.noise_samples!r}")
 
 
 #: What a rematerialised step keeps for reverse mode besides its carry: the turning-point search's
@@ -171,11 +180,36 @@ def surrogate_terms(
       damping: optional (2,) (decay, clip) of the backward pass through the robot's state (``_damp``);
         the values are unchanged, only the gradient is shaped. None: the exact pathwise gradient.
 
+    With ``scfg.noise_samples`` K > 1 each world's terms are the mean over K draws of the robot's noise
+    (``_noise_averaged``): the objective a noise-robust tuning minimises.
+
     Returns:
       ``Terms`` of (B,) [s].
     """
+    if scfg.noise_samples > 1:
+        return _noise_averaged(worlds, gains, cfg, scfg, gains_batched=gains_batched, damping=damping)
     batch = worlds.start.shape[0]
-    keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))  # simulate's default keys (no noise)
+    keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))  # simulate's default keys
+    return _terms(worlds, gains, keys, cfg, scfg, gains_batched=gains_batched, damping=damping)
+
+
+def _noise_averaged(worlds, gains, cfg, scfg, *, gains_batched, damping) -> Terms:
+    """Each world's terms averaged over ``scfg.noise_samples`` noise draws: K copies of every world, copy
+    k with key ``fold_in(PRNGKey(0), k)`` (the same K draws for every world and every gains, so that two
+    gains are compared on the same noise; draw 0 is not ``simulate``'s default key)."""
+    k = scfg.noise_samples
+    batch = worlds.start.shape[0]
+    draws = jax.vmap(lambda i: jax.random.fold_in(jax.random.PRNGKey(0), i))(jnp.arange(k))  # (K, 2)
+    keys = jnp.tile(draws, (batch, 1))  # world-major: row b * K + i is world b, draw i
+    worlds_k = jax.tree.map(lambda x: jnp.repeat(x, k, axis=0), worlds)
+    gains_k = jax.tree.map(lambda g: jnp.repeat(g, k, axis=0), gains) if gains_batched else gains
+    terms = _terms(worlds_k, gains_k, keys, cfg, scfg, gains_batched=gains_batched, damping=damping)
+    return Terms(*(t.reshape(batch, k).mean(axis=1) for t in terms))
+
+
+def _terms(worlds, gains, keys, cfg, scfg, *, gains_batched, damping) -> Terms:
+    """``surrogate_terms`` for one noise draw per world (``keys`` (B, 2))."""
+    batch = worlds.start.shape[0]
     states = jax.vmap(lambda w, k: init_state(w, k, cfg))(worlds, keys)
     zero = jnp.zeros((batch,), worlds.start.dtype)
     carry = _Carry(states, zero, zero)

@@ -107,7 +107,8 @@ class Env:
     def step(
         self, key: Array, state: SimState, action: Array, world: World
     ) -> tuple[Observation, SimState, Array, Array, dict[str, Array]]:
-        """One control period of ``action`` = [v, w] (m/s, rad/s); ``key`` draws the new observation's noise.
+        """One control period of ``action`` = [v, w] (m/s, rad/s); ``key`` draws this step's noise (the
+        wheels' command noise and the new observation's sensor noise, where the configuration sets them).
 
         Returns:
           (obs, state, reward, done, info) as described in the module docstring.
@@ -115,7 +116,8 @@ class Env:
         cfg = self.config
         dtype = state.robot.pose.dtype
         action = jnp.asarray(action, dtype)
-        robot = move(state.robot, action[0], action[1], jnp.asarray(self.v_max, dtype), cfg)
+        v_max = jnp.asarray(self.v_max, dtype)
+        robot = move(state.robot, action[0], action[1], v_max, cfg, jax.random.fold_in(key, 2))
         metrics = measure(state.metrics, _no_plan(world, robot), robot, world, cfg)
         new = SimState(robot=robot, planner=(), metrics=metrics, key=key)
         new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)

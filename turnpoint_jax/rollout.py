@@ -78,10 +78,24 @@ def init_state(world: World, key: Array, cfg: SimConfig | None = None, params=No
     return SimState(robot=robot, planner=planner_state, metrics=init_metrics(dtype), key=key)
 
 
-def move(robot: RobotState, v_cmd: Array, w_cmd: Array, v_max: Array, cfg: SimConfig) -> RobotState:
+def move(
+    robot: RobotState, v_cmd: Array, w_cmd: Array, v_max: Array, cfg: SimConfig, key: Array | None = None
+) -> RobotState:
     """The robot after one control period of the command (v_cmd, w_cmd): the acceleration and speed
-    limits (``robot.saturate``), then the exact unicycle motion (``robot.integrate``)."""
+    limits (``robot.saturate``), then the exact unicycle motion (``robot.integrate``).
+
+    With command noise (``Robot.command_noise_v``, ``command_noise_w``; ``key`` needed) the wheels execute
+    the limited command with Gaussian errors, v kept at or above ``v_min``; the executed (v, w) is what the
+    robot moves with and what it reads back next step.
+    """
     v, w = saturate(v_cmd, w_cmd, robot.v, robot.w, v_max, cfg)
+    r = cfg.robot
+    if r.command_noise_v > 0.0 or r.command_noise_w > 0.0:
+        if key is None:
+            raise ValueError("command noise needs a PRNG key")
+        z = jax.random.normal(key, (2,), v.dtype)
+        v = jnp.maximum(v + r.command_noise_v * z[0], r.v_min)
+        w = w + r.command_noise_w * z[1]
     return RobotState(pose=integrate(robot.pose, v, w, cfg.robot.dt), v=v, w=w)
 
 
@@ -129,7 +143,7 @@ def step(state: SimState, world: World, gains, cfg: SimConfig) -> tuple[SimState
     key, noise_key = jax.random.split(state.key)
     obs = observe(state.robot, world, cfg, noise_key)
     planner_state, (v_cmd, w_cmd), p = get_planner(cfg.planner).act(state.planner, obs, gains, cfg)
-    robot = move(state.robot, v_cmd, w_cmd, gains.Vmax, cfg)
+    robot = move(state.robot, v_cmd, w_cmd, gains.Vmax, cfg, jax.random.fold_in(noise_key, 2))
     new = SimState(robot, planner_state, measure(state.metrics, p, robot, world, cfg), key)
     new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
     record = StepRecord(

@@ -141,7 +141,8 @@ class Scanner:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Robot:
-    """The robot's body and limits (GIMOR, the paper's robot: a 0.5 m wide disc) and its control period."""
+    """The robot's body and limits (GIMOR, the paper's robot: a 0.5 m wide disc), its control period, and
+    how far its motion and its pose estimate stray (noise, off by default)."""
 
     radius: float = 0.25  # [m] robot disc
     w_max: float = 1.5  # [rad/s] angular speed limit
@@ -149,10 +150,17 @@ class Robot:
     alpha_max: float = 3.0  # [rad/s^2] angular acceleration limit
     v_min: float = 0.0  # [m/s] lowest linear speed (0: no reversing; the laser sees only ahead)
     dt: float = 0.05  # [s] control period (20 Hz)
+    # Noise (docs/robots.md, 'Noise'); each needs the rollout's PRNG key when > 0 and is off at 0.
+    command_noise_v: float = 0.0  # [m/s] std of the executed v about the limited command (wheel error)
+    command_noise_w: float = 0.0  # [rad/s] std of the executed w about the limited command
+    pose_noise_xy: float = 0.0  # [m] std of each coordinate of the pose estimate the planner sees
+    pose_noise_heading: float = 0.0  # [rad] std of the heading of the pose estimate
 
     def __post_init__(self) -> None:
         for name in ("radius", "w_max", "a_max", "alpha_max", "dt"):
             _check_positive(name, getattr(self, name))
+        for name in ("command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading"):
+            _check_non_negative(name, getattr(self, name))
         v_min = self.v_min
         if isinstance(v_min, bool) or not isinstance(v_min, numbers.Real) or not -math.inf < v_min < math.inf:
             raise ValueError(f"v_min: expected a finite number, got {v_min!r}")
@@ -308,6 +316,12 @@ class SimConfig:
     def paper_settings(cls, **changes) -> SimConfig:
         """Every planner margin off, the method as printed (``PAPER_SETTINGS``); other fields as given."""
         return cls(margins=Margins.paper()).replace(**changes)
+
+    def noisy(self) -> bool:
+        """Whether any noise is set (range, command or pose): a rollout then depends on its PRNG key."""
+        r = self.robot
+        noises = (r.command_noise_v, r.command_noise_w, r.pose_noise_xy, r.pose_noise_heading)
+        return self.scanner.range_noise_std > 0.0 or any(x > 0.0 for x in noises)
 
     def with_settings(self, name: str) -> SimConfig:
         """This configuration with the planner margins of ``name``: "paper" (all off) or "default"."""

@@ -14,6 +14,10 @@ A profile is one JSON object (the built-in ones are ``NAME.json`` files in this 
                  "max_range_m": 8.0,          # a beam with no return reads this
                  "range_noise_m": 0.0},       # optional: Gaussian range noise (standard deviation)
      "v_min_mps": 0.0,                        # optional: lowest linear speed (0: no reversing)
+     "command_noise_v_mps": 0.0,              # optional: std of the executed v about the command
+     "command_noise_w_radps": 0.0,            # optional: std of the executed w about the command
+     "pose_noise_m": 0.0,                     # optional: std of each coordinate of the pose estimate
+     "pose_noise_rad": 0.0,                   # optional: std of the pose estimate's heading
      "description": "...", "source": "...",  # optional: one line each, the datasheet it comes from
      "gains": "default"}                      # optional: the gains preset tuned for this robot
 
@@ -66,8 +70,15 @@ _SCANNER_NUMBERS: dict[str, tuple[float, bool]] = {
     "max_range_m": (0.0, False),
     "range_noise_m": (0.0, True),
 }
+#: Optional noise fields (>= 0, default 0: off) and the ``Robot`` field each sets.
+_NOISE: dict[str, str] = {
+    "command_noise_v_mps": "command_noise_v",
+    "command_noise_w_radps": "command_noise_w",
+    "pose_noise_m": "pose_noise_xy",
+    "pose_noise_rad": "pose_noise_heading",
+}
 _TEXT = ("description", "source", "gains")
-_KEYS = ("name", *_NUMBERS, "scanner", "v_min_mps", *_TEXT)
+_KEYS = ("name", *_NUMBERS, "scanner", "v_min_mps", *_NOISE, *_TEXT)
 _SCANNER_KEYS = ("beams", *_SCANNER_NUMBERS)
 _NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 #: Sanity limits: larger values are a unit mistake, and they must fit the float32 simulation.
@@ -81,6 +92,10 @@ _LIMITS = {
     "max_range_m": 1000.0,
     "range_noise_m": 1.0,
     "fov_deg": 360.0,
+    "command_noise_v_mps": 10.0,
+    "command_noise_w_radps": 10.0,
+    "pose_noise_m": 10.0,
+    "pose_noise_rad": math.pi,
 }
 _MAX_BEAMS = 4096
 
@@ -155,6 +170,9 @@ class RobotProfile:
             },
             "v_min_mps": r.v_min,
         }
+        for key, field in _NOISE.items():
+            if getattr(r, field):
+                out[key] = getattr(r, field)
         for key in _TEXT:
             value = getattr(self, key)
             if value:
@@ -221,6 +239,10 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
         raise RobotError(
             source, "scanner.beams", f"expected a whole number from 2 to {_MAX_BEAMS}, got {beams!r}"
         )
+    noise = {
+        field: _number(source, key, data.get(key, 0.0), 0.0, True, _LIMITS[key])
+        for key, field in _NOISE.items()
+    }
     sv = {
         k: _number(source, f"scanner.{k}", scan.get(k, 0.0), *_SCANNER_NUMBERS[k], _LIMITS.get(k))
         for k in _SCANNER_NUMBERS
@@ -233,6 +255,7 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
             alpha_max=values["alpha_max_radps2"],
             v_min=float(v_min),
             dt=values["dt_s"],
+            **noise,
         )
         scanner = Scanner(
             num_beams=beams,
