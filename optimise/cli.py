@@ -180,6 +180,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "randomisation; needs a robot with range, command or pose noise, --robot FILE) (default: 1)",
     )
     p.add_argument(
+        "--smoothness",
+        type=_non_negative_float,
+        default=0.0,
+        metavar="W",
+        help="weight of the smoothness term of the training objective: W seconds per rad/s of summed "
+        "change of the angular speed (0: time only; the validation that keeps the best counts time) "
+        "(default: 0)",
+    )
+    p.add_argument(
         "--population",
         type=_positive_int_up_to(MAX_POPULATION),
         default=_DEFAULTS.population,
@@ -328,7 +337,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         start=start,
         space=space,
         cfg=cfg,
-        scfg=SurrogateConfig(noise_samples=args.noise_samples),
+        scfg=SurrogateConfig(noise_samples=args.noise_samples, smoothness_weight=args.smoothness),
         hyper=hyper,
         robot=_robot_name(train, robot),
     )

@@ -7,6 +7,7 @@ and dt the control period, the surrogate is, in seconds,
     J = dt * sum_t a_t                                      smooth "not yet arrived", summed over time
         + [not reached] * d_T / Vmax                        what is left of the way at top speed
         + w_b * dt * sum_t softplus((m - c_t) / s) * s / m   clearance barrier (about w_b per second at c = 0)
+        + w_s * sum_t |w_t - w_(t-1)|                       smoothness, off by default (w_s = 0)
 
 with a_t = sigmoid((d_t - r_g - n tau) / tau) until the goal is reached and 0 after. The sigmoid's centre
 lies n temperatures outside the goal disc, so that its whole transition is driven through before the
@@ -15,6 +16,10 @@ collides is frozen where it hit, so its a_t stays about 1 until the horizon: a c
 whole horizon, like a failure in the hard objective, and the barrier pushes the path away from the wall
 before that happens. Sums over the frozen steps after a collision are taken in closed form (the state no
 longer changes), which is what lets a batch skip the chunks where every rollout is done.
+
+The smoothness term weighs a calm robot against a fast one: sum_t |w_t - w_(t-1)| is the mean angular
+acceleration ``Result.angular_accel`` times the time driven, so w_s = 0.1 s per rad/s charges 0.1 s for
+every rad/s of turning rate the robot gains or sheds (``turnpoint tune --smoothness``).
 
 The hard objective is what ``simulate`` reports: mean time to goal with failures counted as the horizon,
 success and collision rates.
@@ -59,6 +64,7 @@ class SurrogateConfig:
     remat_step: bool = True  # rematerialise each step (reverse mode keeps its carry, not its intermediates)
     remat_chunk: bool = False  # also rematerialise each chunk (a carry per chunk, one more forward pass)
     noise_samples: int = 1  # noise draws per world, averaged (domain randomisation; the robot's noise)
+    smoothness_weight: float = 0.0  # [s per rad/s] w_s: penalty per rad/s of summed |change of w|
 
     def __post_init__(self) -> None:
         if (
@@ -67,6 +73,9 @@ class SurrogateConfig:
             or self.noise_samples < 1
         ):
             raise ValueError(f"noise_samples: expected a whole number >= 1, got {self.noise_samples!r}")
+        w = self.smoothness_weight
+        if isinstance(w, bool) or not isinstance(w, int | float) or not 0.0 <= w < float("inf"):
+            raise ValueError(f"smoothness_weight: expected a finite number >= 0, got {w!r}")
 
 
 #: What a rematerialised step keeps for reverse mode besides its carry: the turning-point search's
@@ -82,6 +91,7 @@ class Terms(NamedTuple):
     arrival: Array  # dt * sum of a_t
     remaining: Array  # [not reached] d_T / Vmax
     barrier: Array  # w_b * dt * sum of the barrier
+    smoothness: Array  # w_s * sum over the steps driven of |w_t - w_(t-1)| (0 unless weighted)
 
 
 class _Carry(NamedTuple):
@@ -230,7 +240,10 @@ def _terms(worlds, gains, keys, cfg, scfg, *, gains_batched, damping) -> Terms:
     d_final = safe_norm(final.pose[:, :2] - worlds.goal)
     remaining = jnp.where(final.reached, 0.0, d_final / gains.Vmax)
     barrier = scfg.barrier_weight * carry.barrier
-    return Terms(arrival + remaining + barrier, arrival, remaining, barrier)
+    smooth = scfg.smoothness_weight * final.metrics.turn_change
+    if scfg.smoothness_weight == 0.0:
+        return Terms(arrival + remaining + barrier, arrival, remaining, barrier, jnp.zeros_like(barrier))
+    return Terms(arrival + remaining + barrier + smooth, arrival, remaining, barrier, smooth)
 
 
 def surrogate(worlds: World, gains: Gains, cfg: SimConfig, scfg: SurrogateConfig) -> Array:

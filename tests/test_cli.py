@@ -50,6 +50,7 @@ WORLD_KEYS = {
     "local_minima",
     "local_minimum_escapes",
     "turning_points",
+    "angular_accel_mean_radps2",
     "suite",
     "speed_ratio",
     "shortest_path_m",

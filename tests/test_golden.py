@@ -82,8 +82,14 @@ def test_per_world_results_are_those_of_the_snapshot(snapshot, planner, settings
     got = _results(planner, settings)
     assert [r["world"] for r in got] == [r["world"] for r in expected]
     for g, e in zip(got, expected, strict=True):
-        for name in Result._fields:
+        # Every field of the snapshot, bit for bit; fields added to Result since are new figures.
+        for name in (k for k in e if k != "world"):
             assert g[name] == e[name], f"{planner}/{settings} {e['world']}: {name} {g[name]} != {e[name]}"
+
+
+def test_the_snapshot_holds_what_a_result_held_then(snapshot):
+    held = set(snapshot["tps/default"][0]) - {"world"}
+    assert len(held) == 14 and held <= set(Result._fields)
 
 
 def test_the_snapshot_spans_arrivals_collisions_and_turning_points(snapshot):

@@ -227,13 +227,14 @@ def _nan_result() -> Result:
         local_minima=np.int32(0),
         escapes=np.int32(0),
         turning_points=np.int32(0),
+        angular_accel=np.float32(np.nan),
     )
 
 
 def test_a_non_finite_result_is_flagged_in_its_row():
     spec = _world({"bounds": [0, 0, 4, 3], "start": [1.0, 1.5], "goal": [3.0, 1.5]})
     row = world_row(spec, _nan_result(), vmax=0.33)
-    assert row["non_finite"] == ["path_length", "mean_speed", "min_clearance", "final_pose"]
+    assert row["non_finite"] == ["path_length", "mean_speed", "min_clearance", "final_pose", "angular_accel"]
     assert not row["timed_out"] and not row["reached"] and not row["collided"]
     assert row["path_length_m"] is None
     json.dumps(row, allow_nan=False)  # still strict JSON
@@ -255,7 +256,8 @@ def test_eval_reports_non_finite_results_on_stderr_in_the_report_and_in_its_stat
     err = capsys.readouterr().err
     assert code == cli.NON_FINITE_STATUS == 3
     assert (
-        "turnpoint: warning: w: non-finite result (path_length, mean_speed, min_clearance, final_pose)" in err
+        "turnpoint: warning: w: non-finite result "
+        "(path_length, mean_speed, min_clearance, final_pose, angular_accel)" in err
     )
     report = json.loads(out.read_text())
     assert report["non_finite"] == ["w"] and report["worlds"][0]["non_finite"]

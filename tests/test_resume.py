@@ -219,6 +219,7 @@ def _result(k: float) -> Result:
         local_minima=np.int32(1),
         escapes=np.int32(0),
         turning_points=np.int32(2),
+        angular_accel=f32(0.3 * k),
     )
 
 

@@ -760,6 +760,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
             _fmt(speed, "m/s", 3) + (f" ({speed / vmax:.2f} Vmax)" if vmax > 0 else ""),
         ),
         ("min clearance", _fmt(s["min_clearance_m"], "m", 3)),
+        ("smoothness", _fmt(s["angular_accel_mean_radps2"], "rad/s^2", 3) + " mean |dw/dt|"),
         (
             "modes [steps]",
             ", ".join(

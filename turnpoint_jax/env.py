@@ -118,7 +118,7 @@ class Env:
         action = jnp.asarray(action, dtype)
         v_max = jnp.asarray(self.v_max, dtype)
         robot = move(state.robot, action[0], action[1], v_max, cfg, jax.random.fold_in(key, 2))
-        metrics = measure(state.metrics, _no_plan(world, robot), robot, world, cfg)
+        metrics = measure(state.metrics, _no_plan(world, robot), state.robot, robot, world, cfg)
         new = SimState(robot=robot, planner=(), metrics=metrics, key=key)
         new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
         w = self.reward

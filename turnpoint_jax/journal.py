@@ -114,6 +114,7 @@ _KINDS = {
     "local_minima": "count",
     "escapes": "count",
     "turning_points": "count",
+    "angular_accel": "float",
 }
 assert set(_KINDS) == set(Result._fields)
 

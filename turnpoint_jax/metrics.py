@@ -96,6 +96,7 @@ _STATISTICS = (
     ("min_clearance_m", None),
     ("turning_points", None),
     ("local_minima", None),
+    ("angular_accel_mean_radps2", None),
     ("barn_score", None),
 )
 

@@ -152,6 +152,7 @@ def world_row(
             "local_minima": int(result.local_minima),
             "local_minimum_escapes": int(result.escapes),
             "turning_points": int(result.turning_points),
+            "angular_accel_mean_radps2": _num(result.angular_accel),
         }
     )
     if vmax is not None:
@@ -173,7 +174,7 @@ def world_row(
 
 
 #: ``Result`` fields that are finite in every sound rollout (min_clearance: after its first step).
-FINITE_FIELDS = ("path_length", "mean_speed", "min_clearance", "final_pose", "time_to_goal")
+FINITE_FIELDS = ("path_length", "mean_speed", "min_clearance", "final_pose", "time_to_goal", "angular_accel")
 
 
 def non_finite_fields(result: Result) -> list[str]:
@@ -372,13 +373,23 @@ def outcome(row: Mapping[str, Any]) -> str:
     return "timed out"
 
 
-EVAL_HEADERS = ("world", "outcome", "time [s]", "path [m]", "speed [m/s]", "clearance [m]", "minima")
+EVAL_HEADERS = (
+    "world",
+    "outcome",
+    "time [s]",
+    "path [m]",
+    "speed [m/s]",
+    "clearance [m]",
+    "minima",
+    "|dw/dt| [rad/s^2]",
+)
 
 
 TOTALS_NOTE = (
-    "all: time = mean over reached worlds; path, speed = means; clearance = smallest; minima = total"
+    "all: time = mean over reached worlds; path, speed = means; clearance = smallest; minima = total; "
+    "|dw/dt| (the mean angular acceleration, smoothness) = mean"
 )
-EVAL_DIGITS = (0, 0, 2, 2, 3, 3, 0)
+EVAL_DIGITS = (0, 0, 2, 2, 3, 3, 0, 3)
 
 
 def eval_table(report: Mapping[str, Any]) -> str:
@@ -392,6 +403,7 @@ def eval_table(report: Mapping[str, Any]) -> str:
             w["mean_speed_mps"],
             w["min_clearance_m"],
             w["local_minima"],
+            w.get("angular_accel_mean_radps2"),
         ]
         for w in report["worlds"]
     ]
@@ -403,6 +415,7 @@ def eval_table(report: Mapping[str, Any]) -> str:
     timed_out = sum(w["timed_out"] for w in worlds)
     clearances = [w["min_clearance_m"] for w in worlds if w["min_clearance_m"] is not None]
     lengths = [w["path_length_m"] for w in worlds if w["path_length_m"] is not None]
+    calm = [w["angular_accel_mean_radps2"] for w in worlds if w.get("angular_accel_mean_radps2") is not None]
     rows.append(
         [
             f"all ({n} worlds)",
@@ -412,6 +425,7 @@ def eval_table(report: Mapping[str, Any]) -> str:
             s["mean_speed_mps"],
             min(clearances) if clearances else None,
             sum(w["local_minima"] for w in worlds),
+            round(sum(calm) / len(calm), 4) if calm else None,
         ]
     )
     table = format_table(rows, EVAL_HEADERS, digits=EVAL_DIGITS)

@@ -65,6 +65,7 @@ def init_metrics(dtype=jnp.float32) -> Metrics:
         turning_points=izero,
         last_turning_point=jnp.full((2,), jnp.inf, dtype),
         remembered=izero,
+        turn_change=zero,
     )
 
 
@@ -99,9 +100,12 @@ def move(
     return RobotState(pose=integrate(robot.pose, v, w, cfg.robot.dt), v=v, w=w)
 
 
-def measure(metrics: Metrics, p: Plan, robot: RobotState, world: World, cfg: SimConfig) -> Metrics:
-    """The metrics after a step that planned ``p`` and left the robot at ``robot``: collision (the disc
-    overlaps an obstacle), arrival, time, path, clearance, and the modes and turning points reported."""
+def measure(
+    metrics: Metrics, p: Plan, before: RobotState, robot: RobotState, world: World, cfg: SimConfig
+) -> Metrics:
+    """The metrics after a step that planned ``p`` and took the robot from ``before`` to ``robot``:
+    collision (the disc overlaps an obstacle), arrival, time, path, clearance, the change of the angular
+    speed (smoothness), and the modes and turning points reported."""
     pose = robot.pose
     clear = clearance(pose[:2], world, cfg.robot.radius)
     collided = clear < 0.0
@@ -129,6 +133,7 @@ def measure(metrics: Metrics, p: Plan, robot: RobotState, world: World, cfg: Sim
         turning_points=metrics.turning_points + new_point,
         last_turning_point=jnp.where(avoiding, p.turning_point, metrics.last_turning_point),
         remembered=p.memory,
+        turn_change=metrics.turn_change + jnp.abs(robot.w - before.w),
     )
 
 
@@ -144,7 +149,7 @@ def step(state: SimState, world: World, gains, cfg: SimConfig) -> tuple[SimState
     obs = observe(state.robot, world, cfg, noise_key)
     planner_state, (v_cmd, w_cmd), p = get_planner(cfg.planner).act(state.planner, obs, gains, cfg)
     robot = move(state.robot, v_cmd, w_cmd, gains.Vmax, cfg, jax.random.fold_in(noise_key, 2))
-    new = SimState(robot, planner_state, measure(state.metrics, p, robot, world, cfg), key)
+    new = SimState(robot, planner_state, measure(state.metrics, p, state.robot, robot, world, cfg), key)
     new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
     record = StepRecord(
         pose=state.pose,
@@ -178,6 +183,7 @@ def result(state: SimState) -> Result:
         local_minima=m.local_minima,
         escapes=m.escapes,
         turning_points=m.turning_points,
+        angular_accel=m.turn_change / jnp.maximum(m.t, 1e-9),
     )
 
 

@@ -414,6 +414,7 @@ class Metrics(NamedTuple):
     turning_points: Array  # () int32 turning points used (a new one: more than 5 cm from the last)
     last_turning_point: Array  # (2,) [m] the turning point of the last non-straight step
     remembered: Array  # () int32 the remembered side the planner reported last step (0: none)
+    turn_change: Array  # () [rad/s] sum over the steps driven of |w after - w before| (smoothness)
 
 
 class SimState(NamedTuple):
@@ -470,3 +471,4 @@ class Result(NamedTuple):
     local_minima: Array  # () int32
     escapes: Array  # () int32
     turning_points: Array  # () int32
+    angular_accel: Array  # () [rad/s^2] mean |dw/dt| over the time driven: how calm the motion is
