@@ -45,26 +45,28 @@ def test_an_action_is_limited_as_a_planners_command_is():
     # From rest, one 0.05 s period: v at most a_max dt = 0.025 m/s, w at most alpha_max dt = 0.15 rad/s.
     env = tp.Env(tp.SimConfig.create(max_time=5.0), v_max=1.0)
     world = _room()
+    step = jax.jit(env.step)
     obs, state = env.reset(KEY, world)
-    obs, state, reward, done, info = env.step(KEY, state, jnp.array([10.0, 10.0]), world)
+    obs, state, reward, done, info = step(KEY, state, jnp.array([10.0, 10.0]), world)
     assert float(state.v) == pytest.approx(0.025) and float(state.w) == pytest.approx(0.15)
     np.testing.assert_allclose(np.asarray(obs.velocity), [0.025, 0.15], rtol=1e-6)
     # Reversing is refused (v_min 0) and the speed limit holds at v_max.
     for _ in range(200):
-        obs, state, *_ = env.step(KEY, state, jnp.array([5.0, 0.0]), world)
+        obs, state, *_ = step(KEY, state, jnp.array([5.0, 0.0]), world)
     assert float(state.v) == pytest.approx(1.0) or bool(state.done)
-    obs, state, *_ = env.step(KEY, state, jnp.array([-5.0, 0.0]), world)
+    obs, state, *_ = step(KEY, state, jnp.array([-5.0, 0.0]), world)
     assert float(state.v) >= 0.0
 
 
 def test_the_reward_is_progress_less_time_and_the_episode_ends_on_arrival():
     env = tp.Env(tp.SimConfig.create(max_time=30.0), v_max=0.5)
     world = _room()
+    step = jax.jit(env.step)
     obs, state = env.reset(KEY, world)
     total, steps = 0.0, 0
     while True:
         before = math.dist(np.asarray(state.pose[:2]), (5.0, 2.0))
-        obs, new, reward, done, info = env.step(KEY, state, jnp.array([0.5, 0.0]), world)
+        obs, new, reward, done, info = step(KEY, state, jnp.array([0.5, 0.0]), world)
         after = math.dist(np.asarray(new.pose[:2]), (5.0, 2.0))
         expected = (before - after) - 0.1 * 0.05 + (10.0 if bool(info["reached"]) else 0.0)
         assert float(reward) == pytest.approx(expected, abs=1e-5)
@@ -77,7 +79,7 @@ def test_the_reward_is_progress_less_time_and_the_episode_ends_on_arrival():
     # 0.1 m after 1 s + (3.9 - 0.25) / 0.5 s = 8.3 s.
     assert float(info["time"]) == pytest.approx(8.3, abs=0.06)
     # A finished episode stays as it ended, with no more reward.
-    obs, again, reward, done, _ = env.step(KEY, state, jnp.array([0.5, 1.0]), world)
+    obs, again, reward, done, _ = step(KEY, state, jnp.array([0.5, 1.0]), world)
     assert float(reward) == 0.0 and bool(done)
     np.testing.assert_array_equal(np.asarray(again.pose), np.asarray(state.pose))
     # The progress terms add up to the distance covered toward the goal.
@@ -89,10 +91,11 @@ def test_a_collision_is_penalised_and_ends_the_episode():
     # A wall across the way at x = 2: driving straight on hits it.
     env = tp.Env(tp.SimConfig.create(max_time=20.0), v_max=0.5)
     world = _room(walls=[[[2.0, 0.0], [2.0, 4.0]]])
+    step = jax.jit(env.step)
     obs, state = env.reset(KEY, world)
     done = False
     while not done:
-        obs, state, reward, done, info = env.step(KEY, state, jnp.array([0.5, 0.0]), world)
+        obs, state, reward, done, info = step(KEY, state, jnp.array([0.5, 0.0]), world)
         done = bool(done)
     assert bool(info["collided"]) and not bool(info["reached"])
     assert float(reward) < -9.0  # the penalty of 10 and a little progress

@@ -123,21 +123,17 @@ def test_profiles_carry_the_noise_fields_and_check_them(tmp_path):
 
 def test_the_objective_averages_over_noise_draws():
     """With K draws the surrogate of a world is the mean of the K single-draw surrogates (each run with
-    its own key through ``simulate``'s machinery), not one of them."""
+    its own key), not one of them."""
     spec, _ = _room()
     worlds = pack_worlds([spec])
     gains = tp.Gains.paper_dm()
     cfg = tp.SimConfig.create(max_time=4.0, command_noise_v=0.05, command_noise_w=0.2)
-    averaged = float(surrogate_terms(worlds, gains, cfg, SurrogateConfig(noise_samples=3)).total[0])
-    singles = []
-    for i in range(3):
-        key = jax.random.fold_in(jax.random.PRNGKey(0), i)[None]
-        singles.append(
-            float(
-                _terms(worlds, gains, key, cfg, SurrogateConfig(), gains_batched=False, damping=None).total[0]
-            )
-        )
-    assert averaged == pytest.approx(np.mean(singles), rel=1e-5)
+    averaged = jax.jit(lambda w: surrogate_terms(w, gains, cfg, SurrogateConfig(noise_samples=3)).total)
+    single = jax.jit(
+        lambda w, k: _terms(w, gains, k, cfg, SurrogateConfig(), gains_batched=False, damping=None).total
+    )
+    singles = [float(single(worlds, jax.random.fold_in(jax.random.PRNGKey(0), i)[None])[0]) for i in range(3)]
+    assert float(averaged(worlds)[0]) == pytest.approx(np.mean(singles), rel=1e-5)
     assert max(singles) - min(singles) > 1e-3  # the draws differ: the mean is not any single one
     with pytest.raises(ValueError, match="noise_samples"):
         SurrogateConfig(noise_samples=0)

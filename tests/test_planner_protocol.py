@@ -122,9 +122,10 @@ def test_the_environment_takes_it_as_a_policy():
     policy = env.policy("heading")
     obs, state = env.reset(jax.random.PRNGKey(0), world)
     pstate = policy.init()
+    act, step = jax.jit(policy.act), jax.jit(env.step)
     for _ in range(env.num_steps):
-        pstate, action = policy.act(pstate, obs)
-        obs, state, _, done, info = env.step(jax.random.PRNGKey(0), state, action, world)
+        pstate, action = act(pstate, obs)
+        obs, state, _, done, info = step(jax.random.PRNGKey(0), state, action, world)
         if bool(done):
             break
     assert bool(info["reached"]) and float(info["time"]) == pytest.approx(10.15, abs=0.06)

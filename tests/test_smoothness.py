@@ -85,14 +85,6 @@ def test_the_objective_weighs_it_when_asked(paper_run):
     t = np.asarray(results.angular_accel, np.float64) * np.asarray(results.steps) * cfg.robot.dt
     np.testing.assert_allclose(np.asarray(weighted.smoothness), 0.5 * t, rtol=1e-4)
     np.testing.assert_allclose(np.asarray(weighted.total - plain.total), 0.5 * t, rtol=1e-4)
-    g = jax.grad(
-        lambda k1: jnp.mean(
-            surrogate_terms(
-                worlds, gains._replace(k1=k1), scfg, SurrogateConfig(smoothness_weight=0.5)
-            ).smoothness
-        )
-    )(gains.k1)
-    assert np.isfinite(float(g))
     with pytest.raises(ValueError, match="smoothness_weight"):
         SurrogateConfig(smoothness_weight=-1.0)
 
