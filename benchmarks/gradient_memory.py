@@ -3,8 +3,8 @@
     PYTHONPATH=. python benchmarks/gradient_memory.py [--worlds 256] [--steps 2400] [--no-remat-step]
         [--remat-chunk]
 
-Compiles the tuner's per-world gradient (``optimise.tune._world_gradients``: the surrogate of every world
-differentiated in that world's raw gains, the backward pass clipped as ``turnpoint tune`` does) for a
+Compiles the tuner's per-world gradient (``optimise.tune.placed_world_gradients``: the surrogate of every
+world differentiated in that world's raw gains, the backward pass clipped as ``turnpoint tune`` does) for a
 batch of generated worlds (``random:N:seed=0``) and a horizon of ``--steps`` control steps, and prints
 ``compiled.memory_analysis()``: the temporaries XLA allocates, the arguments and the outputs. By default
 each step is rematerialised (``optimise.objective.SurrogateConfig``); ``--no-remat-step`` keeps every
@@ -22,7 +22,7 @@ import numpy as np
 
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
-from optimise.tune import _world_gradients
+from optimise.tune import placed_world_gradients
 from turnpoint_jax.suites import resolve_suite
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import pack_worlds
@@ -46,7 +46,7 @@ def gradient_memory(worlds: int, steps: int, remat_step: bool = True, remat_chun
     weight = jnp.ones((worlds,), jnp.float32)
     damping = jnp.asarray([1.0, 10.0], jnp.float32)
     t = time.perf_counter()
-    compiled = _world_gradients.lower(
+    compiled = placed_world_gradients.lower(
         raw, batch, weight, base, damping, space=space, cfg=cfg, scfg=scfg
     ).compile()
     seconds = time.perf_counter() - t

@@ -21,11 +21,7 @@ from typing import TextIO
 
 from optimise.estimators import ESTIMATORS
 from optimise.tune import METHODS, OUTPUT_FILES, Hyper
-from turnpoint_jax.cli import (  # the same checks as every other command
-    _max_time,
-    _positive_int,
-    _positive_int_up_to,
-)
+from turnpoint_jax.arguments import max_time, positive_int, positive_int_up_to  # shared by every command
 from turnpoint_jax.files import check_writable
 
 _DEFAULTS = Hyper()
@@ -83,7 +79,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--steps",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="optimisation steps (at most; needed unless --time-budget is given)",
@@ -100,11 +96,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS, default="grad", help="tuner (default: grad)")
     p.add_argument("--resume", action="store_true", help="continue DIR/METHOD from its checkpoint")
     p.add_argument("--force", action="store_true", help="replace DIR/METHOD's outputs and start again")
-    p.add_argument("--batch", type=_positive_int, default=16, metavar="B", help="worlds per minibatch (16)")
+    p.add_argument("--batch", type=positive_int, default=16, metavar="B", help="worlds per minibatch (16)")
     p.add_argument("--seed", type=_seed, default=0, metavar="S", help="seed of minibatches and samples (0)")
     p.add_argument(
         "--max-time",
-        type=_max_time,
+        type=max_time,
         default=None,
         metavar="S",
         help="horizon of the tuning rollouts [s] (default: the worlds' own, 90 s or BARN's 100 s)",
@@ -158,7 +154,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--zo-samples",
-        type=_positive_int_up_to(MAX_POPULATION),
+        type=positive_int_up_to(MAX_POPULATION),
         default=_DEFAULTS.zo_samples,
         metavar="K",
         help=f"grad, zeroth and blend: antithetic pairs per world ({_DEFAULTS.zo_samples})",
@@ -173,7 +169,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--noise-samples",
-        type=_positive_int_up_to(MAX_POPULATION),
+        type=positive_int_up_to(MAX_POPULATION),
         default=1,
         metavar="K",
         help="average the training objective over K draws of the robot's noise per world (domain "
@@ -190,14 +186,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--population",
-        type=_positive_int_up_to(MAX_POPULATION),
+        type=positive_int_up_to(MAX_POPULATION),
         default=_DEFAULTS.population,
         metavar="P",
         help=f"cmaes/random: candidates per step ({_DEFAULTS.population}; <= {MAX_POPULATION:,})",
     )
     p.add_argument(
         "--val-every",
-        type=_positive_int,
+        type=positive_int,
         default=_DEFAULTS.val_every,
         metavar="K",
         help=f"validate every K steps ({_DEFAULTS.val_every})",

@@ -160,7 +160,7 @@ def _batched_gains(raw_b: jax.Array, base: Gains, space: Space) -> Gains:
 
 
 @functools.partial(jax.jit, static_argnames=("space", "cfg", "scfg"))
-def _world_gradients(raw_b, worlds: World, weight, base: Gains, damping, *, space, cfg, scfg):
+def placed_world_gradients(raw_b, worlds: World, weight, base: Gains, damping, *, space, cfg, scfg):
     """``world_gradients`` on a placed batch: the loss summed with ``weight`` (B,), so a padding row
     (weight 0) gets a zero gradient; the sum over the devices' shares is the one all-reduce."""
 
@@ -193,7 +193,9 @@ def world_gradients(raw_b, worlds: World, base: Gains, damping, *, space, cfg, s
     b = int(raw_b.shape[0])
     (raw_p, worlds_p), weight = _place((raw_b, worlds), mesh)
     base, damping = replicate((base, jnp.asarray(damping)), mesh)
-    losses, grads = _world_gradients(raw_p, worlds_p, weight, base, damping, space=space, cfg=cfg, scfg=scfg)
+    losses, grads = placed_world_gradients(
+        raw_p, worlds_p, weight, base, damping, space=space, cfg=cfg, scfg=scfg
+    )
     if losses.shape[0] != b:
         losses, grads = losses[:b], grads[:b]
     return losses, grads

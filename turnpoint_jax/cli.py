@@ -36,12 +36,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import TextIO
 
+from turnpoint_jax import arguments
 from turnpoint_jax import planner as planners_registry
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, evaluate, world_setting
 from turnpoint_jax.files import InputError
@@ -82,7 +82,6 @@ from turnpoint_jax.turning_point import parse_settings
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import (
     COORDINATE_LIMIT,
-    MAX_HORIZON,
     WorldError,
     WorldSpec,
     pack_worlds,
@@ -106,50 +105,6 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{message} (see '{self.prog} --help')")
 
 
-def _max_time(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    dt = SimConfig().robot.dt
-    if not math.isfinite(value) or not dt <= value <= MAX_HORIZON:
-        raise argparse.ArgumentTypeError(f"must be seconds in [{dt:g}, {MAX_HORIZON:g}], got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _positive_int_up_to(limit: int):
-    """An argument type: a positive integer of at most ``limit`` (beyond it a run would not fit in memory
-    or time on any machine; the limits are in the option's help)."""
-
-    def parse(text: str) -> int:
-        value = _positive_int(text)
-        if value > limit:
-            raise argparse.ArgumentTypeError(f"expected a positive integer up to {limit:,}, got {text!r}")
-        return value
-
-    return parse
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
 def _host_port(text: str) -> str:
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
@@ -166,14 +121,20 @@ def _distributed_options(p: argparse.ArgumentParser) -> None:
         help="address of process 0 for a multi-process run (or $JAX_COORDINATOR_ADDRESS)",
     )
     p.add_argument(
-        "--num-processes", type=_positive_int, metavar="N", help="processes in the run ($JAX_NUM_PROCESSES)"
+        "--num-processes",
+        type=arguments.positive_int,
+        metavar="N",
+        help="processes in the run ($JAX_NUM_PROCESSES)",
     )
     p.add_argument(
-        "--process-id", type=_nonnegative_int, metavar="I", help="this process, 0..N-1 (or $JAX_PROCESS_ID)"
+        "--process-id",
+        type=arguments.nonnegative_int,
+        metavar="I",
+        help="this process, 0..N-1 (or $JAX_PROCESS_ID)",
     )
     p.add_argument(
         "--process-timeout",
-        type=_positive_int,
+        type=arguments.positive_int,
         metavar="S",
         help="seconds a process waits for the others to start and to finish, and a silent process is "
         "still taken to be alive ($TURNPOINT_DISTRIBUTED_TIMEOUT_S; default: 300)",
@@ -197,7 +158,7 @@ def _batch_options(p: argparse.ArgumentParser, *, progress_default: str) -> None
     """--chunk and --progress, shared by eval, compare and demo."""
     p.add_argument(
         "--chunk",
-        type=_positive_int,
+        type=arguments.positive_int,
         default=DEFAULT_CHUNK,
         metavar="N",
         help=f"slots of the streaming batch: worlds side by side (bounds memory; default: {DEFAULT_CHUNK})",
@@ -367,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
             )
         p.add_argument(
             "--max-time",
-            type=_max_time,
+            type=arguments.max_time,
             default=None,
             metavar="S",
             help=f"horizon of each rollout in seconds (default: {SimConfig().rollout.max_time:g})",
@@ -447,7 +408,11 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: arrival, or all three with --turning-point)",
     )
     p_field.add_argument(
-        "--resolution", type=_positive_float, default=0.05, metavar="M", help="grid step [m] (default: 0.05)"
+        "--resolution",
+        type=arguments.positive_float,
+        default=0.05,
+        metavar="M",
+        help="grid step [m] (default: 0.05)",
     )
     p_field.add_argument("--normalise", action="store_true", help="colour by v_nv / Vmax")
     p_field.add_argument("--profile", action="store_true", help="add the fields along the line start-goal")
@@ -516,7 +481,7 @@ def _demo_parser(sub) -> None:
     )
     p.add_argument(
         "--worlds",
-        type=_positive_int_up_to(MAX_COUNT),
+        type=arguments.positive_int_up_to(MAX_COUNT),
         default=DEMO_WORLDS,
         metavar="N",
         help=f"size of the generated suite, split over its four generators (default: {DEMO_WORLDS}; "
@@ -545,7 +510,7 @@ def _demo_parser(sub) -> None:
     )
     p.add_argument(
         "--max-time",
-        type=_max_time,
+        type=arguments.max_time,
         default=None,
         metavar="S",
         help=f"horizon of each rollout in seconds (default: {SimConfig().rollout.max_time:g})",
@@ -562,10 +527,14 @@ def _animation_options(p: argparse.ArgumentParser) -> None:
         "--animate", metavar="OUT.gif", help="write an animation of the rollout (GIF; MP4 needs ffmpeg)"
     )
     p.add_argument(
-        "--fps", type=_positive_int, default=15, metavar="N", help="frames per second (default: 15)"
+        "--fps", type=arguments.positive_int, default=15, metavar="N", help="frames per second (default: 15)"
     )
     p.add_argument(
-        "--frames", type=_positive_int, default=120, metavar="N", help="frames at most (default: 120)"
+        "--frames",
+        type=arguments.positive_int,
+        default=120,
+        metavar="N",
+        help="frames at most (default: 120)",
     )
     p.add_argument(
         "--plot-step",
@@ -587,16 +556,6 @@ def _point(text: str) -> tuple[float, float]:
         limit = f"{COORDINATE_LIMIT:g}"
         raise argparse.ArgumentTypeError(f"expected X,Y in metres within +-{limit}, got {text!r}")
     return x, y
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 def _field_names(text: str) -> tuple[str, ...]:
@@ -1143,7 +1102,7 @@ def _bench_parser(sub) -> None:
     def option(flag: str, limit: int, default: int, metavar: str, what: str) -> None:
         p.add_argument(
             flag,
-            type=_positive_int_up_to(limit),
+            type=arguments.positive_int_up_to(limit),
             default=default,
             metavar=metavar,
             help=f"{what} (<= {limit:,})",
@@ -1163,7 +1122,7 @@ def _bench_parser(sub) -> None:
     )
     p.add_argument(
         "--cpu-devices",
-        type=_positive_int_up_to(MAX_CPU_DEVICES),
+        type=arguments.positive_int_up_to(MAX_CPU_DEVICES),
         default=None,
         metavar="N",
         help=f"split the CPU into N devices (<= {MAX_CPU_DEVICES})",
