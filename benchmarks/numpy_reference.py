@@ -465,13 +465,13 @@ def step(
       state: ``state_arrays`` of a batched ``SimState`` (the PRNG key is passed through).
       world: ``world_arrays`` of the B worlds.
       gains: ``gains_dict`` of one set of ``Gains``.
-      cfg: static configuration (``cfg.planner`` "tps", ``range_noise_std`` 0).
+      cfg: static configuration (``cfg.planner`` "tps", no noise: ``cfg.noisy()`` false).
 
     Returns:
       (new state, record): the record holds this step's ``mode``, ``turning_point``, ``via``, ``v_nv``,
       ``v`` and ``w``.
     """
-    if cfg.scanner.range_noise_std > 0.0 or cfg.planner != "tps":
+    if cfg.noisy() or cfg.planner != "tps":
         raise ValueError("the numpy reference covers the noise-free turning-point planner only")
     pose = state["pose"]
     scan = raycast(pose, world, cfg)

@@ -180,3 +180,20 @@ def test_noise_fields_in_a_robot_file_reach_the_rollout(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["config"]["robot"]["name"] == "wobbly"
+    assert report["config"]["robot"]["command_noise_w_radps"] == 0.05  # the report says it was noisy
+
+
+def test_the_environment_draws_fresh_noise_every_step_from_one_key():
+    _, world = _room()
+    env = tp.Env(tp.SimConfig.create(max_time=5.0, command_noise_w=0.1), v_max=0.5)
+    step = jax.jit(env.step)
+    _, state = env.reset(KEYS[0], world)
+    turns = []
+    for _ in range(5):  # the same command and the same key, step after step
+        _, state, *_ = step(KEYS[0], state, jnp.array([0.0, 0.0]), world)
+        turns.append(float(state.w))
+    assert len(set(turns)) == 5  # five different draws of the wheels' error
+    _, again = env.reset(KEYS[0], world)
+    for _ in range(5):
+        _, again, *_ = step(KEYS[0], again, jnp.array([0.0, 0.0]), world)
+    assert float(again.w) == turns[-1]  # and the same keys give the same episode

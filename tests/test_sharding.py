@@ -41,6 +41,14 @@ def test_process_share_splits_every_item_once():
             assert max(sizes) - min(sizes) <= 1
 
 
+def test_the_gather_layout_holds_every_result_field():
+    """The multi-process gather packs every ``Result`` field (a field added without it fails the
+    two-process eval only, which is why this is checked here directly)."""
+    from turnpoint_jax.types import Result
+
+    assert tuple(name for name, _, _ in sharding._RESULT_LAYOUT) == Result._fields
+
+
 def test_padded_size_and_pad_batch():
     mesh = sharding.world_mesh()
     d = mesh.size

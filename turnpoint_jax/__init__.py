@@ -8,7 +8,7 @@ from turnpoint_jax import (
     baselines,
     control,
     planner,
-    tps,  # noqa: F401  (registers "tps" first)
+    tps,  # noqa: F401  (registers "tps"; registry.BUILT_IN fixes the table order)
     velocity,
 )
 from turnpoint_jax.env import Env, Policy, Reward

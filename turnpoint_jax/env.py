@@ -21,8 +21,9 @@ the horizon (``SimConfig.rollout.max_time``); a finished episode stays as it end
 its reward 0), so a batch can run on until every episode is done. ``info`` holds ``reached``,
 ``collided`` and ``time`` [s].
 
-Every registered planner is a policy over these observations (``Env.policy``): run through ``Env.step``,
-the turning-point planner drives the trajectory ``simulate`` drives, bit for bit (tests/test_env.py).
+Every registered planner is a policy over these observations (``Env.policy``): run through ``Env.step``
+without noise and with ``v_max`` the gains' ``Vmax``, the turning-point planner drives the trajectory
+``simulate`` drives, bit for bit (tests/test_env.py). With noise the two draw their noise differently.
 """
 
 from __future__ import annotations
@@ -81,9 +82,8 @@ class Env:
     """
 
     def __init__(self, config: SimConfig | None = None, *, v_max: float = 0.33, reward: Reward | None = None):
-        _check_weight("v_max", v_max)
-        if v_max == 0.0:
-            raise ValueError("v_max: expected a top speed > 0 m/s, got 0")
+        if isinstance(v_max, bool) or not isinstance(v_max, int | float) or not 0.0 < v_max < float("inf"):
+            raise ValueError(f"v_max: expected a top speed > 0 m/s, got {v_max!r}")
         self.config = SimConfig() if config is None else config
         self.v_max = float(v_max)
         self.reward = Reward() if reward is None else reward
@@ -107,8 +107,11 @@ class Env:
     def step(
         self, key: Array, state: SimState, action: Array, world: World
     ) -> tuple[Observation, SimState, Array, Array, dict[str, Array]]:
-        """One control period of ``action`` = [v, w] (m/s, rad/s); ``key`` draws this step's noise (the
-        wheels' command noise and the new observation's sensor noise, where the configuration sets them).
+        """One control period of ``action`` = [v, w] (m/s, rad/s).
+
+        ``key`` draws this step's noise (the wheels' command noise and the new observation's sensor noise,
+        where the configuration sets them), folded with the step's index: the same key passed at every
+        step still gives fresh noise each step, and the same keys give the same episode.
 
         Returns:
           (obs, state, reward, done, info) as described in the module docstring.
@@ -117,6 +120,7 @@ class Env:
         dtype = state.robot.pose.dtype
         action = jnp.asarray(action, dtype)
         v_max = jnp.asarray(self.v_max, dtype)
+        key = jax.random.fold_in(key, state.metrics.steps)  # fresh noise every step, even from one key
         robot = move(state.robot, action[0], action[1], v_max, cfg, jax.random.fold_in(key, 2))
         metrics = measure(state.metrics, _no_plan(world, robot), state.robot, robot, world, cfg)
         new = SimState(robot=robot, planner=(), metrics=metrics, key=key)

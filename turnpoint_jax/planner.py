@@ -72,7 +72,7 @@ class Planner:
     act: Callable[..., tuple[Any, tuple[Array, Array], Plan]]  # (state, obs, params, cfg)
     load_params: Callable[[Any], Any]  # preset name, JSON file or None (the defaults) -> params
     params_from_dict: Callable[..., Any]  # (dict, source) -> params, checked; GainsError on a problem
-    presets: tuple[str, ...] = ("default",)  # the preset names load_params takes, default first
+    presets: tuple[str, ...] = ("default",)  # the preset names load_params takes (a baseline: default first)
     turning_points: bool = False  # plans through turning points: Plan's mode, memory and lyapunov are real
     tuned_presets: bool = False  # its parameters are the tuner's gains (``turnpoint gains``, ``--gains``)
     params_key: str = "params"  # the key its parameters have in a JSON report

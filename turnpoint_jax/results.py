@@ -212,7 +212,7 @@ def config_dict(cfg: SimConfig, gains_name: str | None = None) -> dict[str, Any]
 def robot_dict(cfg: SimConfig, name: str) -> dict[str, Any]:
     """The report's ``config.robot``: the robot's name and the limits and scan a run used."""
     r, s = cfg.robot, cfg.scanner
-    return {
+    out: dict[str, Any] = {
         "name": name,
         "radius_m": r.radius,
         "w_max_radps": r.w_max,
@@ -225,6 +225,14 @@ def robot_dict(cfg: SimConfig, name: str) -> dict[str, Any]:
             "range_noise_m": s.range_noise_std,
         },
     }
+    noise = {
+        "command_noise_v_mps": r.command_noise_v,
+        "command_noise_w_radps": r.command_noise_w,
+        "pose_noise_m": r.pose_noise_xy,
+        "pose_noise_rad": r.pose_noise_heading,
+    }
+    out.update({k: v for k, v in noise.items() if v})  # a noisy run says so; a noise-free one as before
+    return out
 
 
 def run_report(

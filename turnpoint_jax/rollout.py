@@ -269,7 +269,8 @@ def simulate(
       gains: the planner's parameters (``planner.get(cfg.planner).params_type``: ``Gains`` for the
         turning-point method): one set for every world, or one per world with ``gains_batched=True``.
       cfg: static configuration (default ``SimConfig()``); ``cfg.planner`` picks the planner.
-      keys: (B, ...) PRNG keys for range noise, one per world; default: all ``PRNGKey(0)``.
+      keys: (B, ...) PRNG keys of the noise (range, pose, command), one per world; default: all
+        ``PRNGKey(0)``. Without noise they are never read.
       gains_batched: gains carry a leading axis B.
 
     Returns:

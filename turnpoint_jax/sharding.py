@@ -312,6 +312,7 @@ _RESULT_LAYOUT = (
     ("local_minima", 1, np.int32),
     ("escapes", 1, np.int32),
     ("turning_points", 1, np.int32),
+    ("angular_accel", 1, np.float32),
 )
 
 

@@ -24,6 +24,7 @@ from turnpoint_jax.control import control_law, lyapunov, tracking_error
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.gains_io import DEFAULT_GAINS, gains_from_dict, load_gains
 from turnpoint_jax.geometry import safe_atan2, safe_norm
+from turnpoint_jax.presets import preset_names
 from turnpoint_jax.robot import braking_speed, free_travel, saturate
 from turnpoint_jax.turning_point import drc_tangent, search
 from turnpoint_jax.types import MODE_STRAIGHT, Gains, Observation, RobotState, Scan, SimConfig
@@ -66,7 +67,7 @@ def clearance_speed(pose: Array, v_cmd: Array, w_cmd: Array, scan: Scan, cfg: Si
     """[m/s] the clearance brake's speed limit (``cfg.margins.clearance_brake`` set): stop before the scan.
 
     The robot's disc, grown by ``cfg.margins.clearance_brake``, driven along the arc of (v_cmd, w_cmd)
-    (``robot.free_travel``; ``step`` passes the command after the acceleration limits, the motion this
+    (``robot.free_travel``; ``braked_speed`` passes the command after the acceleration limits, the motion this
     period will make), meets the first scan return after some free travel; the limit is the speed
     from which braking at ``cfg.robot.a_max`` stops within it (``robot.braking_speed``). It caps the control
     law's v only: w is left as the law gives it, so a robot whose way ahead is blocked turns in place,
@@ -212,7 +213,7 @@ PLANNER = planner.register(
         act=act,
         load_params=_load_gains,
         params_from_dict=gains_from_dict,
-        presets=(),  # the gains presets of turnpoint_jax.presets (``turnpoint gains``)
+        presets=tuple(preset_names()),  # the gains presets (turnpoint_jax.presets, ``turnpoint gains``)
         turning_points=True,
         tuned_presets=True,
         params_key="gains",

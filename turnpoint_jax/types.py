@@ -268,7 +268,7 @@ class SimConfig:
     search: Search = Search()
     margins: Margins = Margins()
     rollout: Rollout = Rollout()
-    # Planner: "tps" (the turning-point method) or a baseline of turnpoint_jax.baselines.
+    # Planner: a registered planner's name (turnpoint_jax.planner): "tps" (the method), "vfh", "cvm", "dwa".
     planner: str = "tps"
 
     def __post_init__(self) -> None:
@@ -428,7 +428,7 @@ class SimState(NamedTuple):
     robot: RobotState
     planner: Any
     metrics: Metrics
-    key: Array  # PRNG key of the sensor models (range noise)
+    key: Array  # PRNG key of the noise models (range, pose and command noise)
 
     pose = property(lambda self: self.robot.pose)
     v = property(lambda self: self.robot.v)
