@@ -119,8 +119,10 @@ def test_simconfig_flat_names_every_field_once():
         "chunk_steps",
         "planner",
     ]
+    # The robot's noise, added since (off by default, and then left out of a journal's fingerprint).
+    noise = ["command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading"]
     flat = tp.SimConfig().flat()
-    assert sorted(flat) == sorted(names)
+    assert sorted(flat) == sorted(names + noise) and all(flat[k] == 0.0 for k in noise)
     assert flat["radius"] == 0.25 and flat["max_time"] == 90.0 and flat["planner"] == "tps"
 
 

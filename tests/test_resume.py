@@ -337,3 +337,28 @@ def test_journal_keeps_the_outputs_it_recorded(tmp_path):
     again = EvalJournal(path, "a" * 64, 3, resume=True, force=False)
     again.close()
     assert again.outputs == expected
+
+
+def test_a_noise_free_runs_fingerprint_is_the_one_it_had_before_the_noise_fields():
+    """Journals written before the robot had noise fields still resume: with the noise off, the fingerprint
+    is that of the configuration's fields as they were (the noise fields left out); a noisy run differs."""
+    from turnpoint_jax.journal import run_fingerprint
+    from turnpoint_jax.types import Gains, SimConfig
+    from turnpoint_jax.world import expand_world_args
+
+    entries = [("builtin:paper", s) for s in expand_world_args(["builtin:paper"])]
+    cfg = SimConfig()
+    noise = ("command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading")
+
+    class Before:  # the configuration as journals saw it before the noise fields existed
+        def flat(self):
+            return {k: v for k, v in cfg.flat().items() if k not in noise}
+
+    gains = Gains.paper_dm()
+    assert run_fingerprint(entries, gains, cfg, shortest=True) == run_fingerprint(
+        entries, gains, Before(), shortest=True
+    )
+    noisy = cfg.replace(pose_noise_xy=0.02)
+    assert run_fingerprint(entries, gains, noisy, shortest=True) != run_fingerprint(
+        entries, gains, cfg, shortest=True
+    )

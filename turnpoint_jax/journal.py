@@ -55,6 +55,11 @@ def _feed_array(h, a: Any) -> None:
     h.update(a.tobytes())
 
 
+# Fields added after journals were first written; off (0) they are left out of the fingerprint, so that a
+# noise-free run's journal keeps the fingerprint it had before they existed and still resumes.
+_LATER_NOISE = ("command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading")
+
+
 def run_fingerprint(entries: Sequence[tuple[str, Any]], gains: Any, cfg: Any, *, shortest: bool) -> str:
     """SHA-256 (hex) of what decides an eval's results.
 
@@ -71,7 +76,7 @@ def run_fingerprint(entries: Sequence[tuple[str, Any]], gains: Any, cfg: Any, *,
         "version": VERSION,
         "x64": bool(jax.config.jax_enable_x64),
         "gains": [float(np.asarray(g)) for g in gains],
-        "config": {k: repr(v) for k, v in sorted(cfg.flat().items())},
+        "config": {k: repr(v) for k, v in sorted(cfg.flat().items()) if not (k in _LATER_NOISE and v == 0.0)},
         "shortest": bool(shortest),
         "worlds": len(entries),
     }
