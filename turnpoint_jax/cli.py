@@ -294,6 +294,12 @@ def _planner_params(args: argparse.Namespace, profile: RobotProfile | None = Non
     return params
 
 
+def _package_version() -> str:
+    from turnpoint_jax import __version__
+
+    return __version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``turnpoint`` argument parser with every subcommand and its help."""
     parser = _Parser(
@@ -301,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Turning-point robot navigation (Hong & Park 2011) in JAX. "
         "With no command, runs the demo (the paper's comparison, a thousand generated worlds, figures).",
     )
+    parser.add_argument("--version", action="version", version=f"{PROG} {_package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     def common(p: argparse.ArgumentParser, *, plot: bool) -> None:
@@ -1235,7 +1242,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GainsError as e:
         return _error(str(e))
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["demo", *argv]  # options without a command are the demo's
     try:
         args = parser.parse_args(argv)

@@ -1,0 +1,37 @@
+"""The project's metadata: its licence, citation, version and type marker agree with pyproject.toml."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import turnpoint_jax
+from turnpoint_jax import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+
+
+def test_the_licence_is_mit_in_a_file_and_as_an_spdx_field():
+    assert PYPROJECT["license"] == "MIT" and PYPROJECT["license-files"] == ["LICENSE"]
+    text = (ROOT / "LICENSE").read_text(encoding="utf-8")
+    assert text.startswith("MIT License") and "WITHOUT WARRANTY OF ANY KIND" in text
+
+
+def test_the_citation_file_names_this_version_and_the_paper():
+    cff = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
+    assert re.search(r'^version: "([^"]+)"$', cff, re.M).group(1) == PYPROJECT["version"]
+    assert 'doi: "10.1007/s00170-010-2749-5"' in cff  # the DOI printed on the paper (shared/seed)
+    assert "given-names: Jinpyo" in cff and "given-names: Kyihwan" in cff
+    assert re.search(r"^license: MIT$", cff, re.M)
+
+
+def test_the_version_is_the_distributions_and_the_cli_prints_it(capsys):
+    assert turnpoint_jax.__version__ == PYPROJECT["version"]
+    assert cli.main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"turnpoint {PYPROJECT['version']}"
+
+
+def test_the_package_is_typed():
+    assert (Path(turnpoint_jax.__file__).parent / "py.typed").is_file()
