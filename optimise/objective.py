@@ -240,9 +240,7 @@ def _terms(worlds, gains, keys, cfg, scfg, *, gains_batched, damping) -> Terms:
     d_final = safe_norm(final.pose[:, :2] - worlds.goal)
     remaining = jnp.where(final.reached, 0.0, d_final / gains.Vmax)
     barrier = scfg.barrier_weight * carry.barrier
-    smooth = scfg.smoothness_weight * final.metrics.turn_change
-    if scfg.smoothness_weight == 0.0:
-        return Terms(arrival + remaining + barrier, arrival, remaining, barrier, jnp.zeros_like(barrier))
+    smooth = scfg.smoothness_weight * final.metrics.turn_change  # 0 unless weighted: x + 0.0 is x
     return Terms(arrival + remaining + barrier + smooth, arrival, remaining, barrier, smooth)
 
 

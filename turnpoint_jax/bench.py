@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from turnpoint_jax import planner
+from turnpoint_jax import planner, registry
 from turnpoint_jax.raycast import raycast
 from turnpoint_jax.robots import RobotProfile
 from turnpoint_jax.rollout import advance, init_states
@@ -54,7 +54,7 @@ class BenchOptions:
     beams: int = 181  # beams per scan
     boxes: int = 15  # boxes per room: 4 + 4 * boxes wall segments
     repeats: int = 3  # timed calls after the compiling one; the best counts
-    planners: tuple[str, ...] = ("tps", "vfh", "cvm", "dwa")  # step figures for these planners
+    planners: tuple[str, ...] = registry.BUILT_IN  # step figures for these planners
     numpy_worlds: int = 256  # batch of the numpy reference (fewer: it is slow)
     numpy_steps: int = 3  # steps of the numpy reference's timed rollout
     gradient_worlds: int = 64  # batch of the gradient figure

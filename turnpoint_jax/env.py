@@ -39,7 +39,7 @@ from jax import Array
 from turnpoint_jax import planner
 from turnpoint_jax.geometry import safe_norm
 from turnpoint_jax.observe import observe
-from turnpoint_jax.rollout import init_metrics, measure, move
+from turnpoint_jax.rollout import init_metrics, keep_finished, measure, move
 from turnpoint_jax.types import MODE_STRAIGHT, Observation, RobotState, SimConfig, SimState, World
 
 __all__ = ["Env", "Policy", "Reward"]
@@ -123,8 +123,7 @@ class Env:
         key = jax.random.fold_in(key, state.metrics.steps)  # fresh noise every step, even from one key
         robot = move(state.robot, action[0], action[1], v_max, cfg, jax.random.fold_in(key, 2))
         metrics = measure(state.metrics, _no_plan(world, robot), state.robot, robot, world, cfg)
-        new = SimState(robot=robot, planner=(), metrics=metrics, key=key)
-        new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
+        new = keep_finished(state, SimState(robot=robot, planner=(), metrics=metrics, key=key))
         w = self.reward
         before = safe_norm(state.pose[:2] - world.goal)
         after = safe_norm(new.pose[:2] - world.goal)

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from turnpoint_jax.files import InputError
-from turnpoint_jax.types import Result
+from turnpoint_jax.types import ROBOT_NOISE, Result
 
 MAGIC = "turnpoint-eval"
 VERSION = 1
@@ -55,9 +55,8 @@ def _feed_array(h, a: Any) -> None:
     h.update(a.tobytes())
 
 
-# Fields added after journals were first written; off (0) they are left out of the fingerprint, so that a
-# noise-free run's journal keeps the fingerprint it had before they existed and still resumes.
-_LATER_NOISE = ("command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading")
+# The robot's noise fields came after journals were first written; off (0) they are left out of the
+# fingerprint, so that a noise-free run's journal keeps the fingerprint it had before and still resumes.
 
 
 def run_fingerprint(entries: Sequence[tuple[str, Any]], gains: Any, cfg: Any, *, shortest: bool) -> str:
@@ -76,7 +75,7 @@ def run_fingerprint(entries: Sequence[tuple[str, Any]], gains: Any, cfg: Any, *,
         "version": VERSION,
         "x64": bool(jax.config.jax_enable_x64),
         "gains": [float(np.asarray(g)) for g in gains],
-        "config": {k: repr(v) for k, v in sorted(cfg.flat().items()) if not (k in _LATER_NOISE and v == 0.0)},
+        "config": {k: repr(v) for k, v in sorted(cfg.flat().items()) if not (k in ROBOT_NOISE and v == 0.0)},
         "shortest": bool(shortest),
         "worlds": len(entries),
     }

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from turnpoint_jax.geometry import safe_atan2, safe_norm, wrap_angle
+from turnpoint_jax.geometry import wrap_angle
 from turnpoint_jax.raycast import place_scan, raycast
 from turnpoint_jax.types import Observation, RobotState, SimConfig, World
 
@@ -23,11 +23,6 @@ def goal_in_frame(pose: Array, goal: Array) -> Array:
     d = goal - pose[:2]
     c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
     return jnp.stack([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
-
-
-def goal_bearing(obs: Observation) -> tuple[Array, Array]:
-    """Distance [m] and bearing [rad, (-pi, pi], positive to the left] of the goal in an observation."""
-    return safe_norm(obs.goal), wrap_angle(safe_atan2(obs.goal[1], obs.goal[0]))
 
 
 def pose_estimate(pose: Array, cfg: SimConfig, key: Array) -> Array:

@@ -211,15 +211,14 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
             raise ValueError("range_noise_std > 0 needs a PRNG key")
         noise = cfg.scanner.range_noise_std * jax.random.normal(key, ranges.shape, ranges.dtype)
         ranges = jnp.where(hit, jnp.clip(ranges + noise, 0.0, cfg.scanner.max_range), ranges)
-    points = jnp.stack([ox + ranges * dx, oy + ranges * dy], axis=-1)
-    return Scan(ranges=ranges, hit=hit, angles=pose[2] + offsets, points=points)
+    return place_scan(pose, ranges, hit, cfg)
 
 
 def place_scan(pose: Array, ranges: Array, hit: Array, cfg: SimConfig) -> Scan:
     """The scan of ``ranges`` (K,) and ``hit`` (K,) placed in the world frame as seen from ``pose`` (3,).
 
-    The same arithmetic as ``raycast``'s last lines: at the pose the ranges were taken from it gives
-    ``raycast``'s scan bit for bit; at a pose estimate it is the scan the robot believes it sees.
+    ``raycast`` ends with it at the pose the ranges were taken from; at a pose estimate it is the scan the
+    robot believes it sees (``observe``).
     """
     k = cfg.scanner.num_beams
     offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)

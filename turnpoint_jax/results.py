@@ -20,6 +20,7 @@ import numpy as np
 from turnpoint_jax import planner
 from turnpoint_jax.files import atomic_write_text, check_writable
 from turnpoint_jax.gains_io import gains_to_dict
+from turnpoint_jax.robots import NOISE_KEYS
 from turnpoint_jax.types import (
     MODE_LOCAL_MINIMUM,
     MODE_STRAIGHT,
@@ -225,13 +226,8 @@ def robot_dict(cfg: SimConfig, name: str) -> dict[str, Any]:
             "range_noise_m": s.range_noise_std,
         },
     }
-    noise = {
-        "command_noise_v_mps": r.command_noise_v,
-        "command_noise_w_radps": r.command_noise_w,
-        "pose_noise_m": r.pose_noise_xy,
-        "pose_noise_rad": r.pose_noise_heading,
-    }
-    out.update({k: v for k, v in noise.items() if v})  # a noisy run says so; a noise-free one as before
+    # A noisy run says so, under the profile's names; a noise-free one reads as before.
+    out.update({key: getattr(r, field) for key, field in NOISE_KEYS.items() if getattr(r, field)})
     return out
 
 

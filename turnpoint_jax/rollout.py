@@ -137,6 +137,11 @@ def measure(
     )
 
 
+def keep_finished(state: SimState, new: SimState) -> SimState:
+    """``new``, except where ``state`` had already finished: a finished rollout stays as it ended."""
+    return jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
+
+
 def step(state: SimState, world: World, gains, cfg: SimConfig) -> tuple[SimState, StepRecord]:
     """One control period: observe, plan and command (``cfg.planner``), move, measure.
 
@@ -149,8 +154,8 @@ def step(state: SimState, world: World, gains, cfg: SimConfig) -> tuple[SimState
     obs = observe(state.robot, world, cfg, noise_key)
     planner_state, (v_cmd, w_cmd), p = get_planner(cfg.planner).act(state.planner, obs, gains, cfg)
     robot = move(state.robot, v_cmd, w_cmd, gains.Vmax, cfg, jax.random.fold_in(noise_key, 2))
-    new = SimState(robot, planner_state, measure(state.metrics, p, state.robot, robot, world, cfg), key)
-    new = jax.tree.map(lambda old, nxt: jnp.where(state.done, old, nxt), state, new)
+    metrics = measure(state.metrics, p, state.robot, robot, world, cfg)
+    new = keep_finished(state, SimState(robot, planner_state, metrics, key))
     record = StepRecord(
         pose=state.pose,
         v=robot.v,

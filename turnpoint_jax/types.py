@@ -139,6 +139,10 @@ class Scanner:
         _check_non_negative("range_noise_std", self.range_noise_std)
 
 
+#: The ``Robot`` fields that are noise (each off at 0; docs/robots.md, 'Noise').
+ROBOT_NOISE = ("command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading")
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Robot:
     """The robot's body and limits (GIMOR, the paper's robot: a 0.5 m wide disc), its control period, and
@@ -159,7 +163,7 @@ class Robot:
     def __post_init__(self) -> None:
         for name in ("radius", "w_max", "a_max", "alpha_max", "dt"):
             _check_positive(name, getattr(self, name))
-        for name in ("command_noise_v", "command_noise_w", "pose_noise_xy", "pose_noise_heading"):
+        for name in ROBOT_NOISE:
             _check_non_negative(name, getattr(self, name))
         v_min = self.v_min
         if isinstance(v_min, bool) or not isinstance(v_min, numbers.Real) or not -math.inf < v_min < math.inf:
@@ -319,9 +323,7 @@ class SimConfig:
 
     def noisy(self) -> bool:
         """Whether any noise is set (range, command or pose): a rollout then depends on its PRNG key."""
-        r = self.robot
-        noises = (r.command_noise_v, r.command_noise_w, r.pose_noise_xy, r.pose_noise_heading)
-        return self.scanner.range_noise_std > 0.0 or any(x > 0.0 for x in noises)
+        return self.scanner.range_noise_std > 0.0 or any(getattr(self.robot, n) > 0.0 for n in ROBOT_NOISE)
 
     def with_settings(self, name: str) -> SimConfig:
         """This configuration with the planner margins of ``name``: "paper" (all off) or "default"."""

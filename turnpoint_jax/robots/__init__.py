@@ -70,15 +70,15 @@ _SCANNER_NUMBERS: dict[str, tuple[float, bool]] = {
     "max_range_m": (0.0, False),
     "range_noise_m": (0.0, True),
 }
-#: Optional noise fields (>= 0, default 0: off) and the ``Robot`` field each sets.
-_NOISE: dict[str, str] = {
+#: Optional noise fields of a profile (>= 0, default 0: off) and the ``Robot`` field each sets.
+NOISE_KEYS: dict[str, str] = {
     "command_noise_v_mps": "command_noise_v",
     "command_noise_w_radps": "command_noise_w",
     "pose_noise_m": "pose_noise_xy",
     "pose_noise_rad": "pose_noise_heading",
 }
 _TEXT = ("description", "source", "gains")
-_KEYS = ("name", *_NUMBERS, "scanner", "v_min_mps", *_NOISE, *_TEXT)
+_KEYS = ("name", *_NUMBERS, "scanner", "v_min_mps", *NOISE_KEYS, *_TEXT)
 _SCANNER_KEYS = ("beams", *_SCANNER_NUMBERS)
 _NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 #: Sanity limits: larger values are a unit mistake, and they must fit the float32 simulation.
@@ -170,7 +170,7 @@ class RobotProfile:
             },
             "v_min_mps": r.v_min,
         }
-        for key, field in _NOISE.items():
+        for key, field in NOISE_KEYS.items():
             if getattr(r, field):
                 out[key] = getattr(r, field)
         for key in _TEXT:
@@ -241,7 +241,7 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
         )
     noise = {
         field: _number(source, key, data.get(key, 0.0), 0.0, True, _LIMITS[key])
-        for key, field in _NOISE.items()
+        for key, field in NOISE_KEYS.items()
     }
     sv = {
         k: _number(source, f"scanner.{k}", scan.get(k, 0.0), *_SCANNER_NUMBERS[k], _LIMITS.get(k))
