@@ -136,6 +136,15 @@ print(json.dumps(out))
 """
 
 
+# One process on four host devices runs the eval (its command line as arguments), then the batch
+# sharding checks, then the tuner's gradient (one JAX start-up instead of three).
+_FOUR_DEVICE_SCRIPT = (
+    "import sys\nfrom turnpoint_jax import cli\nassert cli.main(sys.argv[1:]) == 0\n"
+    + _SHARD_SCRIPT
+    + _TUNER_SCRIPT
+)
+
+
 def _env(cache: Path, devices: int | None = None) -> dict[str, str]:
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
@@ -227,16 +236,11 @@ def reports(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sharding")
     cache = tmp / "cache"
     outputs = _two_processes(tmp, cache)
+    four = [*EVAL, "--json", str(tmp / "four.json")]
     outputs.update(
         _finish({
             "one": _cli([*EVAL, "--json", str(tmp / "one.json")], _env(cache)),
-            "four_devices": _cli([*EVAL, "--json", str(tmp / "four.json")], _env(cache, devices=4)),
-        })
-    )  # fmt: skip
-    outputs.update(
-        _finish({
-            "shard_batch": _python(["-c", _SHARD_SCRIPT], _env(cache, devices=4)),
-            "tuner": _python(["-c", _TUNER_SCRIPT], _env(cache, devices=4)),
+            "four_devices": _python(["-c", _FOUR_DEVICE_SCRIPT, *four], _env(cache, devices=4)),
         })
     )  # fmt: skip
     for name, (code, out, err) in outputs.items():
@@ -253,12 +257,12 @@ def _without_devices(report: dict) -> dict:
 
 def test_shard_batch_on_four_devices(reports):
     _, outputs = reports
-    assert outputs["shard_batch"][1].strip().endswith("ok")
+    assert "ok" in outputs["four_devices"][1].splitlines()
 
 
 def test_tuner_gradient_on_four_devices_matches_one_device(reports):
     _, outputs = reports
-    out = json.loads(outputs["tuner"][1].strip().splitlines()[-1])
+    out = json.loads(outputs["four_devices"][1].strip().splitlines()[-1])
     one, four = out["one"], out["four"]
     losses, grads = np.asarray(one["losses"]), np.asarray(one["grads"])
     assert losses.shape == (6,) and grads.shape[0] == 6  # the padding rows were dropped

@@ -118,14 +118,32 @@ def _publish(staging: Path, folder: Path) -> None:
         os.replace(staging, folder)
 
 
-def _recorded(spec, gains, cfg: SimConfig):
-    """One world's recorded rollout: (records, result, cfg, gains) in the world's own setting."""
-    from turnpoint_jax.rollout import simulate
-    from turnpoint_jax.world import pack_worlds
+def _recorded(specs, gains, cfg: SimConfig) -> list[tuple[Any, Any, SimConfig, Any]]:
+    """Recorded rollouts of ``specs``: one (records, results, cfg, gains) per world, each a batch of one.
 
-    c, g = world_setting(spec, cfg.replace(record=True), gains)
-    results, records = simulate(pack_worlds([spec]), g, c)
-    return records, results, c, g
+    Worlds of one setting and capacity class run as one batch (one compiled program for all of them), at
+    the capacity the evaluation ran them at (``capacity_class``), so that each picture is the evaluated
+    rollout; a class with a single world runs it twice, as a stream of two slots would.
+    """
+    from turnpoint_jax.rollout import simulate
+    from turnpoint_jax.world import capacity_class, pack_worlds
+
+    groups: dict[Any, list[int]] = {}
+    settings = []
+    for i, spec in enumerate(specs):
+        c, g = world_setting(spec, cfg.replace(record=True), gains)
+        settings.append((c, g))
+        groups.setdefault((c, float(g.Vmax), capacity_class(spec)), []).append(i)
+    out: list[Any] = [None] * len(specs)
+    for (c, _, (seg, circ)), idx in groups.items():
+        batch = [specs[i] for i in idx] * (2 if len(idx) == 1 else 1)
+        results, records = simulate(
+            pack_worlds(batch, segment_capacity=seg, circle_capacity=circ), settings[idx[0]][1], c
+        )
+        for row, i in enumerate(idx):
+            one = jax.tree.map(lambda x, r=row: np.asarray(x)[r : r + 1], (records, results))
+            out[i] = (*one, *settings[i])
+    return out
 
 
 def paper_comparison(
@@ -164,10 +182,11 @@ def paper_comparison(
 
     by_planner = {planner.get(p).title: {"worlds": report["worlds"][p]} for p in planners}
     save_figure(paper_tables_figure(by_planner), folder / "paper_tables.png")
-    for spec in suite.specs:
+    recorded = {name: _recorded(suite.specs, params[name], cfg.replace(planner=name)) for name in planners}
+    for i, spec in enumerate(suite.specs):
         tracks, radius = {}, None
         for name in planners:
-            records, results, c, g = _recorded(spec, params[name], cfg.replace(planner=name))
+            records, results, c, g = recorded[name][i]
             tracks[name] = track(records, results, c)
             radius = c.robot.radius
             if planner.get(name).turning_points:  # the method's own figures
@@ -200,9 +219,7 @@ def generated_suite(
 ) -> dict[str, Any]:
     """Part 2: the generated suite with the turning-point method; prints its table, draws, returns it."""
     from turnpoint_jax.plotting import save_figure, suite_figure, suite_grid_figure
-    from turnpoint_jax.rollout import simulate
     from turnpoint_jax.suites import resolve_suites
-    from turnpoint_jax.world import capacity_class, pack_worlds
 
     suites: list[Suite] = resolve_suites(list(specs))
     n = sum(len(s.specs) for s in suites)
@@ -227,7 +244,7 @@ def generated_suite(
         suite_figure(per_suite, title=f"{n} generated worlds, gains {gains_name}"), folder / "suite.png"
     )
     # A sample: each suite's first failure (or its first world), re-run with records at the capacity class
-    # the evaluation ran it at, two slots as the stream has, so that the picture is the evaluated rollout.
+    # the evaluation ran it at, so that the picture is the evaluated rollout.
     rows = report["worlds"]
     all_specs = [spec for s in suites for spec in s.specs]
     sample = []
@@ -237,12 +254,7 @@ def generated_suite(
         reached = [i for i in idx if rows[i]["reached"]]
         sample += (failed[:1] + reached[:1]) if failed else reached[:2]
     sample_specs = [all_specs[i] for i in sample]
-    runs = []
-    for spec in sample_specs:
-        c, g = world_setting(spec, cfg.replace(record=True), gains)
-        seg, circ = capacity_class(spec)
-        res, rec = simulate(pack_worlds([spec, spec], segment_capacity=seg, circle_capacity=circ), g, c)
-        runs.append(jax.tree.map(lambda x: np.asarray(x)[:1], (res, rec)))
+    runs = [(res, rec) for rec, res, _, _ in _recorded(sample_specs, gains, cfg)]
     # Every generated world has the same horizon, so the records have one length.
     results, records = jax.tree.map(lambda *xs: np.concatenate(xs), *runs)
     # The titles come from these rollouts themselves (the same as the evaluation's, to float32 rounding).
