@@ -33,13 +33,19 @@ _LANES = 8  # beams are padded to a multiple of this: whole 256-bit vectors of f
 def beam_offsets(cfg: SimConfig, lanes: int = 1) -> np.ndarray:
     """(K,) [rad] beam angles relative to the heading, from the robot's right (-fov/2) to its left.
 
-    With ``lanes`` > 1 the K offsets are followed by copies of the last, up to a multiple of ``lanes``.
+    A scanner of less than a full turn has K - 1 equal steps from -fov/2 to +fov/2, both ends included. A
+    full turn (``Scanner.full_circle``) has K equal steps of 2 pi / K from just left of straight behind
+    (-pi + 2 pi / K) round to straight behind (+pi): one beam straight ahead for even K, and no direction
+    read twice. With ``lanes`` > 1 the K offsets are followed by copies of the last, up to a multiple of
+    ``lanes``.
     """
-    off = (
-        np.zeros(1)
-        if cfg.scanner.num_beams == 1
-        else np.linspace(-cfg.scanner.fov / 2.0, cfg.scanner.fov / 2.0, cfg.scanner.num_beams)
-    )
+    k = cfg.scanner.num_beams
+    if k == 1:
+        off = np.zeros(1)
+    elif cfg.scanner.full_circle:
+        off = -np.pi + 2.0 * np.pi * np.arange(1, k + 1) / k
+    else:
+        off = np.linspace(-cfg.scanner.fov / 2.0, cfg.scanner.fov / 2.0, k)
     return np.concatenate([off, np.full(-len(off) % lanes, off[-1])])
 
 

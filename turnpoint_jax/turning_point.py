@@ -199,7 +199,10 @@ def passage_too_narrow(
 
     Corners on the two sides of the line (the candidate itself on its own side), nearer than
     |p_c p_tt| plus a diameter (docs/method-notes.md, 'Turning point (A2-B2)'), are compared point to
-    point and point to the segment joining two consecutive corners of one group on the other side.
+    point and point to the segment joining two consecutive corners of one group on the other side. A scan
+    wider than 180 degrees (``Scanner.wide``) also sees corners behind the robot, which lie on both sides
+    of the line's extension backwards; only those ahead along the line (a positive projection on it)
+    count there.
     ``width`` [m] replaces the diameter as the narrowest passage (``passage_width``); None: the diameter,
     as printed.
     """
@@ -241,6 +244,8 @@ def passages_too_narrow(
     for t in range(num):  # bit t of corner i: the side of candidate t's line where corner i lies
         line = targets[t] - pose[:2]
         near = corners.valid & (reach < safe_norm(line) + diameter)
+        if cfg.scanner.wide:  # a scan that sees behind the robot: only the corners ahead along the line
+            near = near & (dot(line[:, None], rel, axis=0) > 0.0)
         on_left = jnp.where(
             corners.beam == target_beams[t], sides[t] > 0, cross(line[:, None], rel, axis=0) >= 0.0
         )

@@ -137,6 +137,18 @@ class Scanner:
         _check_positive("fov", self.fov)
         _check_positive("max_range", self.max_range)
         _check_non_negative("range_noise_std", self.range_noise_std)
+        if self.fov > 2.0 * math.pi + 1e-9:
+            raise ValueError(f"fov: expected at most 2 pi (a full turn), got {self.fov!r}")
+
+    @property
+    def full_circle(self) -> bool:
+        """The scan covers a full turn (its K beams then have equal steps: ``raycast.beam_offsets``)."""
+        return self.fov >= 2.0 * math.pi - 1e-9
+
+    @property
+    def wide(self) -> bool:
+        """The scan reaches behind the robot's side line (more than the method's 180 degrees)."""
+        return self.fov > math.pi + 1e-9
 
 
 #: The ``Robot`` fields that are noise (each off at 0; docs/robots.md, 'Noise').

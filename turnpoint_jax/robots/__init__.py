@@ -12,7 +12,8 @@ A profile is one JSON object (the built-in ones are ``NAME.json`` files in this 
      "scanner": {"beams": 181,                # beams over the field of view
                  "fov_deg": 180.0,            # (0, 360], centred on the heading
                  "max_range_m": 8.0,          # a beam with no return reads this
-                 "range_noise_m": 0.0},       # optional: Gaussian range noise (standard deviation)
+                 "range_noise_m": 0.0,        # optional: Gaussian range noise (standard deviation)
+                 "read_fov_deg": 180.0},      # optional: the front part the planners read
      "v_min_mps": 0.0,                        # optional: lowest linear speed (0: no reversing)
      "command_noise_v_mps": 0.0,              # optional: std of the executed v about the command
      "command_noise_w_radps": 0.0,            # optional: std of the executed w about the command
@@ -30,9 +31,12 @@ running a robot sets it in whatever gains are used (``RobotProfile.apply``), as 
 for, and the command line says so on stderr when it is used with another robot.
 
 **Scanners wider than 180 degrees.** The turning-point method is written for a 180-degree scan in front
-of the robot (the paper, section 6). A wider scanner is described as it is, and the planners read its
-front 180 degrees at the scanner's own angular step (``RobotProfile.planner_scanner``); the command line
-says so on stderr. Reading the whole of a wider scan is not supported yet.
+of the robot (the paper, section 6). A wider scanner is described as it is built; by default the planners
+read its front 180 degrees at the scanner's own angular step (``RobotProfile.planner_scanner``), and the
+command line says so on stderr. ``scanner.read_fov_deg`` sets how much of it they read, up to all of it
+(a full turn included): in scan order from the robot's right round to its left, a full turn cut straight
+behind the robot, each side of the cut an edge of the field of view as METHOD.md's reading 8.4 describes
+(docs/method-notes.md, 'Scanners wider than 180 degrees').
 """
 
 from __future__ import annotations
@@ -53,7 +57,7 @@ from turnpoint_jax.types import Robot, Scanner, SimConfig
 DEFAULT_ROBOT = "gimor"
 #: The built-in profiles (installed with the package).
 FOLDER = Path(__file__).resolve().parent
-#: The widest scan the planners read, in degrees (the method's 180-degree scanner).
+#: The method's field of view, in degrees (the paper's 180-degree scanner).
 PLANNER_FOV_DEG = 180.0
 
 #: Required number fields: (least value, whether the least value itself is allowed), with their units.
@@ -70,6 +74,8 @@ _SCANNER_NUMBERS: dict[str, tuple[float, bool]] = {
     "max_range_m": (0.0, False),
     "range_noise_m": (0.0, True),
 }
+#: Optional scanner fields: (least value, whether the least value itself is allowed).
+_SCANNER_OPTIONAL: dict[str, tuple[float, bool]] = {"read_fov_deg": (0.0, False)}
 #: Optional noise fields of a profile (>= 0, default 0: off) and the ``Robot`` field each sets.
 NOISE_KEYS: dict[str, str] = {
     "command_noise_v_mps": "command_noise_v",
@@ -79,7 +85,7 @@ NOISE_KEYS: dict[str, str] = {
 }
 _TEXT = ("description", "source", "gains")
 _KEYS = ("name", *_NUMBERS, "scanner", "v_min_mps", *NOISE_KEYS, *_TEXT)
-_SCANNER_KEYS = ("beams", *_SCANNER_NUMBERS)
+_SCANNER_KEYS = ("beams", *_SCANNER_NUMBERS, *_SCANNER_OPTIONAL)
 _NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 #: Sanity limits: larger values are a unit mistake, and they must fit the float32 simulation.
 _LIMITS = {
@@ -92,6 +98,7 @@ _LIMITS = {
     "max_range_m": 1000.0,
     "range_noise_m": 1.0,
     "fov_deg": 360.0,
+    "read_fov_deg": 360.0,
     "command_noise_v_mps": 10.0,
     "command_noise_w_radps": 10.0,
     "pose_noise_m": 10.0,
@@ -115,26 +122,28 @@ class RobotProfile:
     description: str = ""
     source: str = ""
     gains: str | None = None  # the gains preset tuned for this robot, if any
+    read_fov_deg: float | None = None  # [deg] the front part of the scan the planners read (None: 180)
 
     def planner_scanner(self) -> tuple[Scanner, str | None]:
-        """The scan the planners read, and a one-line note when it is the front part of a wider one.
+        """The scan the planners read, and a one-line note when it is the front part of the scan.
 
-        A scanner of at most 180 degrees is read whole. A wider one keeps its angular step (fov / beams
-        for a full circle, fov / (beams - 1) otherwise) and is read over the widest symmetric window of
-        whole steps within 90 degrees of the heading on either side.
+        The planners read ``read_fov_deg`` (the method's 180 degrees when None). A scanner no wider than
+        that is read whole. Otherwise the scanner keeps its angular step (fov / beams for a full turn,
+        fov / (beams - 1) otherwise) and is read over the widest symmetric window of whole steps within
+        half of ``read_fov_deg`` of the heading on either side.
         """
         s = self.scanner
         fov_deg = math.degrees(s.fov)
-        if fov_deg <= PLANNER_FOV_DEG + 1e-9:
+        read = PLANNER_FOV_DEG if self.read_fov_deg is None else self.read_fov_deg
+        if read >= fov_deg - 1e-9:
             return s, None
-        full_circle = fov_deg >= 360.0 - 1e-9
-        step = fov_deg / (s.num_beams if full_circle else s.num_beams - 1)
-        half = int(math.floor(0.5 * PLANNER_FOV_DEG / step + 1e-9))  # whole steps on either side
+        step = fov_deg / (s.num_beams if s.full_circle else s.num_beams - 1)
+        half = int(math.floor(0.5 * read / step + 1e-9))  # whole steps on either side
         beams = 2 * half + 1
         front = dataclasses.replace(s, num_beams=beams, fov=math.radians(2 * half * step))
         note = (
             f"robot {self.name}: its scanner covers {fov_deg:g} degrees; the planners read its front "
-            f"{2 * half * step:g} degrees ({beams} beams; reading more is not supported yet)"
+            f"{2 * half * step:g} degrees ({beams} beams; scanner.read_fov_deg up to {fov_deg:g} reads more)"
         )
         return front, note
 
@@ -170,6 +179,8 @@ class RobotProfile:
             },
             "v_min_mps": r.v_min,
         }
+        if self.read_fov_deg is not None:
+            out["scanner"]["read_fov_deg"] = self.read_fov_deg
         for key, field in NOISE_KEYS.items():
             if getattr(r, field):
                 out[key] = getattr(r, field)
@@ -247,6 +258,12 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
         k: _number(source, f"scanner.{k}", scan.get(k, 0.0), *_SCANNER_NUMBERS[k], _LIMITS.get(k))
         for k in _SCANNER_NUMBERS
     }
+    read_fov = None
+    if "read_fov_deg" in scan:
+        read_fov = _number(
+            source, "scanner.read_fov_deg", scan["read_fov_deg"], *_SCANNER_OPTIONAL["read_fov_deg"],
+            sv["fov_deg"],
+        )  # fmt: skip
     try:
         robot = Robot(
             radius=values["radius_m"],
@@ -273,6 +290,7 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
         description=text["description"],
         source=text["source"],
         gains=text["gains"],
+        read_fov_deg=read_fov,
     )
 
 
