@@ -212,6 +212,15 @@ class TuneError(ValueError):
     """A problem with a ``turnpoint tune`` command line or its run folder; reported as one line."""
 
 
+def _have_evosax() -> bool:
+    """Whether evosax (CMA-ES, the ``cmaes`` extra) can be imported."""
+    try:
+        import evosax  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def _cli_error(message: str) -> Exception:
     return TuneError(message)
 
@@ -286,6 +295,10 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
     _check_out(args.out)
     if args.steps is None and args.time_budget is None:
         raise _cli_error("give --steps N, --time-budget SECONDS, or both")
+    if args.method == "cmaes" and not _have_evosax():
+        raise _cli_error(
+            "--method cmaes needs evosax, an optional dependency: pip install 'turnpoint-jax[cmaes]'"
+        )
     folder = Path(args.out) / args.method
     start = load_gains(args.gains)
     robot = None if args.robot is None else load_robot(args.robot)

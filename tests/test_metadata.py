@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import sys
 import tomllib
 from pathlib import Path
 
@@ -35,3 +36,20 @@ def test_the_version_is_the_distributions_and_the_cli_prints_it(capsys):
 
 def test_the_package_is_typed():
     assert (Path(turnpoint_jax.__file__).parent / "py.typed").is_file()
+
+
+def test_cmaes_is_an_extra_and_its_absence_is_one_line(tmp_path, monkeypatch, capsys):
+    """evosax (and the flax stack it brings) is not installed with the package: the ``cmaes`` extra holds
+    it, the test extra installs it, and ``tune --method cmaes`` without it is one line naming the extra."""
+    assert not any(d.startswith("evosax") for d in PYPROJECT["dependencies"])
+    assert any(d.startswith("evosax") for d in PYPROJECT["optional-dependencies"]["cmaes"])
+    assert "turnpoint-jax[cmaes]" in PYPROJECT["optional-dependencies"]["test"]
+    monkeypatch.setitem(sys.modules, "evosax", None)  # import evosax now raises ImportError
+    out = tmp_path / "out"
+    argv = ["tune", "--method", "cmaes", "--train", "builtin:rooms", "--val", "builtin:paper", "--steps", "1"]
+    assert cli.main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "turnpoint: error: --method cmaes needs evosax, an optional dependency: pip install 'turnpoint-jax[cmaes]'"
+    ]
+    assert not out.exists()
