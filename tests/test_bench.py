@@ -53,6 +53,9 @@ def test_report_layout(report):
     assert devices["count"] == len(jax.devices()) and devices["kind"] == jax.devices()[0].platform
     assert isinstance(devices["description"], str) and devices["description"]
     assert report["machine"]["cpu_count"] >= 1 and report["machine"]["platform"]
+    # The test session's compilation cache (tests/conftest.py): the one the compile_s figures used.
+    assert report["compilation_cache"] == jax.config.jax_compilation_cache_dir
+    assert report["schema_version"] == 1
     assert report["command"].startswith("turnpoint bench --worlds 8 --steps 5")
     assert report["gradient"] == {**report["gradient"], "skipped": True, "available": False}
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+import turnpoint_jax
 from turnpoint_jax import cli
 from turnpoint_jax.gains_io import (
     DEFAULT_GAINS,
@@ -282,7 +283,11 @@ def test_gains_tuned_for_another_robot_say_so(worlds):
 def test_eval_json_schema(eval_output):
     assert eval_output["code"] == 0, eval_output["err"]
     report = json.loads(eval_output["json"].read_text())
-    assert set(report) == {"gains", "config", "summary", "suites", "worlds"}
+    # Led by the layout's version and the package's (README, 'Reports').
+    head = ["schema_version", "turnpoint_jax_version"]
+    assert list(report)[:2] == head
+    assert report["schema_version"] == 1 and report["turnpoint_jax_version"] == turnpoint_jax.__version__
+    assert set(report) == {*head, "gains", "config", "summary", "suites", "worlds"}
     assert set(report["gains"]) == set(Gains._fields)
     assert set(report["summary"]) == SUMMARY_KEYS
     assert [w["name"] for w in report["worlds"]] == ["room", "corridor"]

@@ -1,8 +1,9 @@
 """``turnpoint bench``: throughput of the scanner, the step and the gradient, against plain numpy.
 
-Every figure is taken after compilation (a first call, timed apart as ``compile_s``) as the best of
-``repeats`` calls (the raycast's of ``RAYCAST_REPEATS`` x ``repeats``: one scan of the batch takes
-milliseconds), each ended by ``block_until_ready``. The batch is split over this process's devices
+Every figure is taken after compilation (a first call, timed apart as ``compile_s``: with a warm
+persistent compilation cache, named in the report's ``compilation_cache``, the time to load the program)
+as the best of ``repeats`` calls (the raycast's of ``RAYCAST_REPEATS`` x ``repeats``: one scan of the
+batch takes milliseconds), each ended by ``block_until_ready``. The batch is split over this process's devices
 (``turnpoint_jax.sharding``): one CPU, a GPU, or several host devices. The worlds are rooms of 10 m x 8 m
 with random 0.4 m boxes (``box_worlds``; 4 + 4 x boxes wall segments, 64 by default), every robot at the
 room's start pose.
@@ -195,6 +196,10 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
         },
         "devices": device_summary(),
         "machine": machine_summary(),
+        # With a persistent compilation cache that already holds a program (a second bench on this
+        # machine through the command line: turnpoint_jax/compile_cache.py), its compile_s is the time to
+        # load it.
+        "compilation_cache": jax.config.jax_compilation_cache_dir,
         "compile_s": {},
     }
 

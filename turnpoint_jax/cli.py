@@ -41,7 +41,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import TextIO
 
-from turnpoint_jax import arguments
+from turnpoint_jax import arguments, compile_cache
 from turnpoint_jax import planner as planners_registry
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, evaluate, world_setting
 from turnpoint_jax.files import InputError
@@ -72,7 +72,7 @@ from turnpoint_jax.results import (
     run_report,
     suite_table,
     worlds_csv,
-    write_json_atomic,
+    write_report,
     write_text_atomic,
 )
 from turnpoint_jax.robots import DEFAULT_ROBOT, RobotProfile, load_robot, robot_names
@@ -742,7 +742,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     for key, value in lines:
         print(f"{key.ljust(width)}  {value}", file=out)
     if args.json is not None:
-        write_json_atomic(report, args.json, force=args.force)
+        write_report(report, args.json, force=args.force)
         print(f"wrote {args.json}", file=out)
     if args.plot is not None:
         from turnpoint_jax.plotting import plot_rollout
@@ -886,7 +886,7 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         _plot_sample(suites, report, gains, cfg, args.plot)
         print(f"wrote {args.plot}", file=out)
     if args.json is not None:
-        write_json_atomic(report, args.json, force=replaceable(args.json))
+        write_report(report, args.json, force=replaceable(args.json))
         print(f"wrote {args.json}", file=out)
     if args.csv is not None:
         write_text_atomic(worlds_csv(report["worlds"]), args.csv, force=replaceable(args.csv))
@@ -1080,7 +1080,7 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
         save_figure(compare_figure(spec, tracks, radius=radius), args.plot)
         print(f"wrote {args.plot} ({spec.name}, the first world of {suites[0].label})", file=out)
     if args.json is not None:
-        write_json_atomic(report, args.json, force=args.force)
+        write_report(report, args.json, force=args.force)
         print(f"wrote {args.json}", file=out)
     if args.csv is not None:
         write_text_atomic(worlds_csv(compare_csv_rows(report)), args.csv, force=args.force)
@@ -1182,7 +1182,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
         report["robot"] = opts.robot.name
     print(bench.format_report(report), file=out)
     if args.json is not None:
-        write_json_atomic(report, args.json, force=args.force)
+        write_report(report, args.json, force=args.force)
         print(f"wrote {args.json}", file=out)
     return 0
 
@@ -1250,6 +1250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _error(str(e))
     except SystemExit as e:  # --help
         return e.code if isinstance(e.code, int) else 0
+    compile_cache.enable(warn=_warn)  # compiled programs are kept between calls (compile_cache.py)
     try:
         return args.func(args, sys.stdout)
     except (WorldError, GainsError, InputError, SpecError, CliError) as e:  # InputError: journal too

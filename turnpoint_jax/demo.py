@@ -37,7 +37,7 @@ from turnpoint_jax.results import (
     suite_table,
     trajectory,
     worlds_csv,
-    write_json_atomic,
+    write_report,
     write_text_atomic,
 )
 from turnpoint_jax.robots import RobotProfile
@@ -178,7 +178,7 @@ def paper_comparison(
     print(f"The paper's experiments (Tables 3-4), horizon {cfg.rollout.max_time:g} s: {runs}", file=out)
     print(suite_tables(report), file=out)
     print(file=out)
-    write_json_atomic(report, folder / "paper_comparison.json")
+    write_report(report, folder / "paper_comparison.json")
 
     by_planner = {planner.get(p).title: {"worlds": report["worlds"][p]} for p in planners}
     save_figure(paper_tables_figure(by_planner), folder / "paper_tables.png")
@@ -233,7 +233,7 @@ def generated_suite(
     )
     print(suite_table(report), file=out)
     print(file=out)
-    write_json_atomic(report, folder / "suite.json")
+    write_report(report, folder / "suite.json")
     write_text_atomic(worlds_csv(report["worlds"]), folder / "suite.csv")
 
     note("3/3 figures")

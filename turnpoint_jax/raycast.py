@@ -34,7 +34,7 @@ def beam_offsets(cfg: SimConfig, lanes: int = 1) -> np.ndarray:
     """(K,) [rad] beam angles relative to the heading, from the robot's right (-fov/2) to its left.
 
     A scanner of less than a full turn has K - 1 equal steps from -fov/2 to +fov/2, both ends included. A
-    full turn (``Scanner.full_circle``) has K equal steps of 2 pi / K from just left of straight behind
+    full turn (``Scanner.full_circle``) has K equal steps of 2 pi / K from just right of straight behind
     (-pi + 2 pi / K) round to straight behind (+pi): one beam straight ahead for even K, and no direction
     read twice. With ``lanes`` > 1 the K offsets are followed by copies of the last, up to a multiple of
     ``lanes``.

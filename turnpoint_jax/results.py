@@ -310,6 +310,25 @@ def write_json_atomic(obj: Any, path: str | os.PathLike, *, force: bool = False)
     write_text_atomic(text, path, force=force)
 
 
+#: The layout of the JSON reports of ``run``, ``eval``, ``compare``, ``bench`` and the demo. It rises
+#: when a field is removed, renamed or changes its meaning or unit; new fields leave it as it is, so a
+#: reader of version N reads every report of version N (README, 'Reports').
+REPORT_SCHEMA_VERSION = 1
+
+
+def stamped(report: Mapping[str, Any]) -> dict[str, Any]:
+    """``report`` led by ``schema_version`` and ``turnpoint_jax_version`` (the package that wrote it)."""
+    from turnpoint_jax import __version__
+
+    head = {"schema_version": REPORT_SCHEMA_VERSION, "turnpoint_jax_version": __version__}
+    return {**head, **{k: v for k, v in report.items() if k not in head}}
+
+
+def write_report(report: Mapping[str, Any], path: str | os.PathLike, *, force: bool = False) -> None:
+    """Write a JSON report, ``stamped``, atomically (``write_json_atomic``)."""
+    write_json_atomic(stamped(report), path, force=force)
+
+
 def _cell(value: Any, digits: int = 2) -> str:
     if value is None:
         return "-"

@@ -98,7 +98,6 @@ _LIMITS = {
     "max_range_m": 1000.0,
     "range_noise_m": 1.0,
     "fov_deg": 360.0,
-    "read_fov_deg": 360.0,
     "command_noise_v_mps": 10.0,
     "command_noise_w_radps": 10.0,
     "pose_noise_m": 10.0,
