@@ -235,6 +235,21 @@ def test_run_through_python_dash_m(worlds, tmp_path):
     assert json.loads(out.read_text())["summary"]["reached"] is True
 
 
+def test_a_robot_without_a_tuned_preset_runs_the_default_gains_and_says_so(capsys):
+    """The MP-500 has no preset of its own: with no --gains it runs `default` (tuned for gimor) at its own
+    Vmax, and stderr says so in one line (the gains are chosen before anything is simulated)."""
+    from turnpoint_jax.robots import load_robot
+
+    args = argparse.Namespace(gains=cli._DefaultGains(DEFAULT_GAINS))
+    gains = cli._tuned_gains(args, load_robot("mp-500"))
+    assert gains_to_dict(gains) == gains_to_dict(load_gains(DEFAULT_GAINS))  # Vmax is set later (apply)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "turnpoint: warning: robot mp-500 has no tuned gains preset; running the 'default' gains "
+        "(tuned for gimor) with its Vmax 1.5 m/s"
+    ]
+
+
 def test_run_with_a_robot_drives_within_its_limits_and_says_what_it_reads(worlds, tmp_path):
     out = tmp_path / "burger.json"
     argv = [
@@ -250,8 +265,10 @@ def test_run_with_a_robot_drives_within_its_limits_and_says_what_it_reads(worlds
     code, _, err = call(argv)
     assert code == 0, err
     assert "its scanner covers 360 degrees; the planners read its front 180 degrees (181 beams" in err
-    assert "robot turtlebot3-burger has no tuned gains preset; running the 'default' gains" in err
+    # With no --gains the robot's own tuned preset runs, without a word about another robot.
+    assert "no tuned gains preset" not in err and "were tuned for robot" not in err
     report = json.loads(out.read_text())
+    assert report["gains"] == gains_to_dict(load_gains("turtlebot3-burger"))
     robot = report["config"]["robot"]
     assert robot["name"] == "turtlebot3-burger" and robot["radius_m"] == 0.15 and robot["w_max_radps"] == 2.84
     assert robot["scanner"] == {
@@ -458,6 +475,7 @@ def test_gains_lists_presets_and_marks_the_default():
         lines[name][1:3] == ["robot", "gimor"] for name in ("paper", "paper-dm", "paper-cm", "default")
     )
     assert lines["barn"][1:3] == ["robot", "jackal"]
+    assert lines["turtlebot3-burger"][1:3] == ["robot", "turtlebot3-burger"]
 
 
 def test_gains_show_prints_values_with_units():

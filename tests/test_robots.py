@@ -48,6 +48,7 @@ def test_the_built_in_robots_and_their_datasheets():
     assert (burger.v_max, burger.robot.w_max) == (0.22, 2.84)
     assert burger.scanner.num_beams == 360 and burger.scanner.fov == pytest.approx(2 * math.pi)
     assert (burger.scanner.max_range, burger.scanner.range_noise_std) == (3.5, 0.01)
+    assert burger.gains == "turtlebot3-burger" and load_gains_robot(burger.gains) == "turtlebot3-burger"
     # Neobotix MP-500: 1.5 m/s, 2.4 m/s^2, 270 degrees at 0.5 degree steps to 30 m; the disc around its
     # footprint (296 mm ahead of and 527 mm behind the origin, 592 mm wide).
     mp = load_robot("mp-500")
