@@ -207,6 +207,29 @@ def test_paperlike_keeps_the_paper_layout(suites):
         assert max(v[:, 1].max() for v in w.obstacles) == 8.0, "the box stands on the north wall"
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_scale_multiplies_every_length_of_the_same_draw(kind):
+    """``scale=2`` with the feasibility check doubled too (radius and margin) draws each world as the
+    unscaled one, every coordinate twice as far from the origin (to the 0.1 mm rounding), the heading
+    the same."""
+    plain = generate(kind, 4, seed=3)
+    big = generate(kind, 4, seed=3, scale=2.0, robot_radius=0.5, margin=0.1)
+    for a, b in zip(plain, big, strict=True):
+        assert a.meta["generator"]["scale"] == 1.0 and b.meta["generator"]["scale"] == 2.0
+        np.testing.assert_allclose(b.bounds, 2.0 * np.asarray(a.bounds), atol=2e-4)
+        np.testing.assert_allclose(b.start[:2], 2.0 * np.asarray(a.start[:2]), atol=2e-4)
+        np.testing.assert_allclose(b.goal, 2.0 * np.asarray(a.goal), atol=2e-4)
+        assert abs(b.start[2] - a.start[2]) < 1e-4
+        np.testing.assert_allclose(b.circles, 2.0 * np.asarray(a.circles).reshape(-1, 3), atol=2e-4)
+        np.testing.assert_allclose(b.walls, 2.0 * np.asarray(a.walls).reshape(-1, 2, 2), atol=2e-4)
+        assert len(a.obstacles) == len(b.obstacles)
+        for pa, pb in zip(a.obstacles, b.obstacles, strict=True):
+            np.testing.assert_allclose(pb, 2.0 * np.asarray(pa), atol=2e-4)
+        assert is_feasible(b, robot_radius=0.5, margin=0.1)
+    with pytest.raises(SpecError, match="scale"):
+        parse_spec(f"{kind}:2:scale=0.1")
+
+
 def test_styles_choose_walls_or_polygons():
     assert all(len(w.walls) and not len(w.obstacles) for w in generate("gaps", 3, style="thin"))
     assert all(len(w.obstacles) and not len(w.walls) for w in generate("rooms", 3, style="thick"))

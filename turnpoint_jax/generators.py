@@ -1,4 +1,4 @@
-"""Reproducible world generators (host side, numpy only) and a grid feasibility check.
+"""Reproducible world generators (host side, numpy and scipy) and a grid feasibility check.
 
 ``generate(kind, count, seed=..., **params)`` draws ``count`` worlds of one family as validated
 ``WorldSpec`` objects (built through ``world_from_dict``; ``validate=False`` builds the same objects
@@ -14,6 +14,10 @@ Every world is checked with ``is_feasible`` for the robot's disc (``robot_radius
 it is returned; an infeasible draw is drawn again from the same stream, and after ``MAX_ATTEMPTS``
 draws ``generate`` raises ``RuntimeError``. In every kind, no obstacle (room walls excepted) comes
 within ``START_GOAL_CLEARANCE`` (0.6 m) of the start or the goal.
+
+``scale`` (every kind, default 1) makes the worlds for a larger robot: a world is drawn at scale 1 for a
+disc of ``robot_radius / scale``, every length of it (the start and goal clearance too) is multiplied by
+``scale``, and the feasibility check runs on the result for ``robot_radius`` itself.
 
 Kinds (``describe_generators()`` lists every parameter with its default):
 
@@ -51,6 +55,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import ndimage
 
 from turnpoint_jax.world import DEFAULT_GOAL_RADIUS, WorldSpec, world_from_dict
 
@@ -171,7 +176,7 @@ def obstacle_clearance(spec: WorldSpec, points) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# Feasibility: configuration-space grid and a flood fill.
+# Feasibility: configuration-space grid and its connected components.
 
 
 def _axis(lo: float, hi: float, cell: float) -> tuple[np.ndarray, float]:
@@ -316,17 +321,6 @@ def _blocked_grid(bounds, edges, circles, walls, clearance: float, cell: float):
     return blocked, xs, ys, dx, dy
 
 
-def _run_ids(free: np.ndarray) -> tuple[np.ndarray, int]:
-    """Label maximal runs of free cells along each row: (ny, nx) ids from 1, 0 on blocked cells."""
-    starts = np.empty_like(free)
-    starts[:, :1] = free[:, :1]
-    np.greater(free[:, 1:], free[:, :-1], out=starts[:, 1:])
-    ids = np.cumsum(starts.ravel(), dtype=np.int32).reshape(free.shape)
-    n = int(ids[-1, -1]) if ids.size else 0
-    ids *= free
-    return ids, n
-
-
 def _surrounding_cells(p, xs, ys, dx, dy) -> tuple[np.ndarray, np.ndarray]:
     """Row and column indices of the (up to) 4 cell centres around point ``p``."""
     fi = math.floor((p[0] - xs[0]) / dx)
@@ -346,36 +340,12 @@ def _feasible(bounds, start, goal, edges, circles, walls, robot_radius, margin, 
     free = ~blocked
     sj, si = _surrounding_cells(ends[0], xs, ys, dx, dy)
     gj, gi = _surrounding_cells(ends[1], xs, ys, dx, dy)
-    reach = np.zeros_like(free)
-    reach[sj, si] = free[sj, si]
-    goal_free = free[gj, gi]
-    if not reach.any() or not goal_free.any():
+    start_free, goal_free = free[sj, si], free[gj, gi]
+    if not start_free.any() or not goal_free.any():
         return False
-    gj, gi = gj[goal_free], gi[goal_free]
-    # 4-connected flood fill by whole runs: a reached cell reaches its row's run of free cells,
-    # then every reached cell reaches its column's run; a path with k turns needs about k rounds.
-    # Arrays run over the free cells only, in row-major order.
-    row_ids, n_rows = _run_ids(free)
-    col_ids, n_cols = _run_ids(free.T)
-    cells = np.flatnonzero(free)
-    rows = row_ids.ravel()[cells]
-    cols = col_ids.T.ravel()[cells]
-    at = np.searchsorted(cells, np.ravel_multi_index((gj, gi), free.shape))
-    reach = reach.ravel()[cells]
-    count = np.count_nonzero(reach)
-    while True:
-        hit = np.zeros(n_rows + 1, bool)
-        hit[rows[reach]] = True
-        reach = hit[rows]
-        hit = np.zeros(n_cols + 1, bool)
-        hit[cols[reach]] = True
-        reach = hit[cols]
-        if reach[at].any():
-            return True
-        new_count = np.count_nonzero(reach)
-        if new_count == count:
-            return False
-        count = new_count
+    # 4-connected components of the free cells (scipy's default structure for 2-D is the cross).
+    labels, _ = ndimage.label(free)
+    return bool(np.isin(labels[gj, gi][goal_free], labels[sj, si][start_free]).any())
 
 
 def is_feasible(
@@ -486,6 +456,7 @@ class Param:
 _COMMON = (
     Param("robot_radius", ROBOT_RADIUS, "robot disc radius for the feasibility check [m]", 0.05, 1.0),
     Param("margin", FEASIBILITY_MARGIN, "extra clearance of the feasibility check [m]", 0.0, 0.5),
+    Param("scale", 1.0, "every length of the drawn world times this (worlds for a larger robot)", 0.5, 5.0),
 )
 
 
@@ -535,16 +506,19 @@ class Generator:
         """World ``index`` of the suite; ``params`` already resolved (``resolve``)."""
         name = f"{self.name}_{seed}_{index:05d}"
         rng = np.random.default_rng([seed, index, self.kind_id])
-        r, m = params["robot_radius"], params["margin"]
+        r, m, scale = params["robot_radius"], params["margin"], params["scale"]
+        # A scaled world is drawn at scale 1 for a disc of r / scale, then every length is multiplied.
+        drawn = params if scale == 1.0 else {**params, "robot_radius": r / scale, "margin": m / scale}
         for _ in range(MAX_ATTEMPTS):
             try:
-                layout = self.draw(rng, params)
+                layout = self.draw(rng, drawn)
             except _RedrawError:
                 continue
-            parts = _rounded(layout)
+            parts = _rounded(_scaled(layout, scale))
             ends = np.array([parts["start"], parts["goal"]])
             edges = [_edges(v) for v in parts["obstacles"]]
-            if np.any(_clearance(ends, edges, parts["circles"], parts["walls"]) < START_GOAL_CLEARANCE):
+            clearance = _clearance(ends, edges, parts["circles"], parts["walls"])
+            if np.any(clearance < START_GOAL_CLEARANCE * scale):
                 continue
             if not _feasible(
                 parts["bounds"], parts["start"], parts["goal"], edges, parts["circles"], parts["walls"],
@@ -626,6 +600,22 @@ def _check_seed(seed: Any, where: str) -> int:
 
 def _round(x) -> Any:
     return np.round(np.asarray(x, np.float64), COORD_DECIMALS).tolist()
+
+
+def _scaled(layout: dict, scale: float) -> dict:
+    """The drawn geometry with every length times ``scale`` (about the origin; headings unchanged).
+
+    ``layout["layout"]`` (the facts recorded in ``meta``) is left as drawn."""
+    if scale == 1.0:
+        return layout
+    out = dict(layout)
+    out["bounds"] = np.asarray(layout["bounds"], np.float64) * scale
+    out["start"] = np.asarray(layout["start"], np.float64)[:2] * scale
+    out["goal"] = np.asarray(layout["goal"], np.float64)[:2] * scale
+    out["obstacles"] = [np.asarray(p, np.float64) * scale for p in layout.get("obstacles", [])]
+    out["circles"] = np.asarray(layout.get("circles", []), np.float64).reshape(-1, 3) * scale
+    out["walls"] = np.asarray(layout.get("walls", []), np.float64).reshape(-1, 2, 2) * scale
+    return out
 
 
 def _rounded(layout: dict) -> dict:
