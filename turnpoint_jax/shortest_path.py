@@ -23,7 +23,7 @@ alone, and the path is found exactly on a tangent visibility graph:
    ``>= r``) and no disc (centre distance ``>= R + r``), all tested at once with numpy; plus the direct
    start-goal segment. Arc edges join consecutive tangent points (in angle) on each circle where the
    arc between them is free.
-5. Dijkstra (``heapq``) from the start to the goal.
+5. Dijkstra (``scipy.sparse.csgraph``) from the start to the goal.
 
 A path may touch a grown obstacle: it is blocked only ``_TOL`` metres inside, so a gap exactly ``2 r``
 wide is passable. A start or goal within ``r`` of an obstacle is unreachable (``reachable`` False,
@@ -34,16 +34,17 @@ cell centres whose clearance exceeds ``r`` (every grid move checked exactly), th
 path through the grid path's vertices. It is a collision-free path, so it is an upper bound of the
 exact length, and it comes within about 1 % of it at a cell of 0.02-0.05 m.
 
-Host-side numpy only (no JAX): run once per world, outside ``jit``.
+Host-side numpy and scipy (no JAX): run once per world, outside ``jit``.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
 
 from turnpoint_jax.world import WorldSpec
 
@@ -375,40 +376,32 @@ def _arc_edges(cuts: np.ndarray, free: np.ndarray, angles: np.ndarray) -> tuple[
 
 
 def _dijkstra(n: int, u: np.ndarray, v: np.ndarray, w: np.ndarray, src: int, dst: int):
-    """Shortest path on an undirected graph; returns (length, [edge ids from src to dst]) or (inf, [])."""
-    ends = np.concatenate([u, v])
-    order = np.argsort(ends, kind="stable")
-    other = np.concatenate([v, u])[order].tolist()
-    weight = np.concatenate([w, w])[order].tolist()
-    edge = np.concatenate([np.arange(len(u)), np.arange(len(u))])[order].tolist()
-    first = np.searchsorted(ends[order], np.arange(n + 1)).tolist()
-    dist = [math.inf] * n
-    via = [-1] * n
-    done = [False] * n
-    dist[src] = 0.0
-    heap = [(0.0, src)]
-    while heap:
-        d, a = heapq.heappop(heap)
-        if done[a]:
-            continue
-        done[a] = True
-        if a == dst:
-            break
-        for k in range(first[a], first[a + 1]):
-            b = other[k]
-            nd = d + weight[k]
-            if nd < dist[b]:
-                dist[b] = nd
-                via[b] = edge[k]
-                heapq.heappush(heap, (nd, b))
-    if not done[dst]:
+    """Shortest path on an undirected graph; returns (length, [edge ids from src to dst]) or (inf, []).
+
+    Parallel edges keep their lightest; ``scipy.sparse.csgraph.dijkstra`` runs on the rest (a sparse
+    matrix keeps explicit zero weights as edges)."""
+    u, v = np.asarray(u, np.int64), np.asarray(v, np.int64)
+    w = np.asarray(w, np.float64)
+    if src == dst:
+        return 0.0, []
+    lo, hi = np.minimum(u, v), np.maximum(u, v)
+    key = lo * n + hi
+    order = np.lexsort((w, key))  # by pair, lightest first
+    first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(order) else order
+    keep = first[lo[first] != hi[first]]  # a loop never shortens a path
+    graph = sparse.csr_matrix((w[keep], (lo[keep], hi[keep])), shape=(n, n))
+    dist, pred = csgraph.dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+    if not math.isfinite(dist[dst]):
         return math.inf, []
-    edges, a = [], dst
-    while a != src:
-        e = via[a]
-        edges.append(e)
-        a = int(u[e]) if int(v[e]) == a else int(v[e])
-    return dist[dst], edges[::-1]
+    nodes = [dst]
+    while nodes[-1] != src:
+        nodes.append(int(pred[nodes[-1]]))
+    nodes = np.asarray(nodes[::-1], np.int64)
+    pairs = np.minimum(nodes[:-1], nodes[1:]) * n + np.maximum(nodes[:-1], nodes[1:])
+    kept = key[keep]
+    by_key = np.argsort(kept, kind="stable")
+    edges = keep[by_key[np.searchsorted(kept[by_key], pairs)]]
+    return float(dist[dst]), edges.tolist()
 
 
 def _arc_samples(c: np.ndarray, rho: float, a0: float, sweep: float) -> np.ndarray:
