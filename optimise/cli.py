@@ -304,8 +304,10 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
     robot = None if args.robot is None else load_robot(args.robot)
     if robot is not None:
         _, note = robot.planner_scanner()
-        if note is not None:
-            print(f"turnpoint: warning: {note}", file=sys.stderr)
+        rd_note = None if args.tune_rd else robot.rd_note(float(start.RD), str(args.gains))
+        for line in (note, rd_note):
+            if line is not None:
+                print(f"turnpoint: warning: {line}", file=sys.stderr)
     try:
         train, val, cfg, start = load_sets(
             args.train, args.val, data_dir=args.data, max_time=args.max_time, gains=start, robot=robot

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from turnpoint_jax.robots import MIN_RD_CLEARANCE
 from turnpoint_jax.types import Gains
 
 #: Tuned fields in their fixed order (the raw vector's layout). RD is tuned only on request.
@@ -45,7 +46,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "Ktp": (0.01, 10.0),  # [-]
     "Kdc": (0.5, 50.0),  # [1/m]
 }
-RD_MARGIN = (0.05, 1.0)  # [m] RD in [radius + 0.05, radius + 1.0]
+RD_MARGIN = (MIN_RD_CLEARANCE, 1.0)  # [m] RD in [radius + 0.05, radius + 1.0]
 
 
 def rd_bounds(radius: float) -> tuple[float, float]:

@@ -235,18 +235,42 @@ def test_run_through_python_dash_m(worlds, tmp_path):
     assert json.loads(out.read_text())["summary"]["reached"] is True
 
 
-def test_a_robot_without_a_tuned_preset_runs_the_default_gains_and_says_so(capsys):
-    """The MP-500 has no preset of its own: with no --gains it runs `default` (tuned for gimor) at its own
-    Vmax, and stderr says so in one line (the gains are chosen before anything is simulated)."""
-    from turnpoint_jax.robots import load_robot
+def _robot_without_preset(**changes):
+    from turnpoint_jax.robots import load_robot, robot_from_dict
 
+    d = {**load_robot("gimor").to_dict(), "name": "my-robot", "v_max_mps": 1.0, **changes}
+    d.pop("gains")
+    return robot_from_dict(d)
+
+
+def test_a_robot_without_a_tuned_preset_runs_the_default_gains_and_says_so(capsys):
+    """A robot with no preset of its own: with no --gains it runs `default` (tuned for gimor) at its own
+    Vmax, and stderr says so in one line (the gains are chosen before anything is simulated)."""
     args = argparse.Namespace(gains=cli._DefaultGains(DEFAULT_GAINS))
-    gains = cli._tuned_gains(args, load_robot("mp-500"))
+    gains = cli._tuned_gains(args, _robot_without_preset())
     assert gains_to_dict(gains) == gains_to_dict(load_gains(DEFAULT_GAINS))  # Vmax is set later (apply)
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
-        "turnpoint: warning: robot mp-500 has no tuned gains preset; running the 'default' gains "
-        "(tuned for gimor) with its Vmax 1.5 m/s"
+        "turnpoint: warning: robot my-robot has no tuned gains preset; running the 'default' gains "
+        "(tuned for gimor) with its Vmax 1 m/s"
+    ]
+
+
+def test_gains_whose_drc_radius_lies_inside_the_robot_say_so(capsys):
+    """R_D (0.4 m in the default gains) must exceed the robot's radius by 0.05 m, or the turning-point
+    path keeps the disc's centre closer to a corner than the disc reaches: one line on stderr."""
+    args = argparse.Namespace(gains=DEFAULT_GAINS)
+
+    def rd_lines():
+        return [line for line in capsys.readouterr().err.splitlines() if "R_D" in line]
+
+    cli._tuned_gains(args, _robot_without_preset(radius_m=0.35))
+    assert rd_lines() == []  # 0.4 = 0.35 + 0.05
+    cli._tuned_gains(args, _robot_without_preset(radius_m=0.6))
+    assert rd_lines() == [
+        "turnpoint: warning: gains default: R_D 0.4 m is less than robot my-robot's radius 0.6 m + 0.05 m, "
+        "so its turning-point path runs the robot onto corners; set RD in a gains file or tune it "
+        "(turnpoint tune --tune-rd)"
     ]
 
 

@@ -255,6 +255,8 @@ def _tuned_gains(args: argparse.Namespace, profile: RobotProfile | None) -> Gain
     running = DEFAULT_ROBOT if profile is None else profile.name
     if tuned_for is not None and tuned_for != running and not said:
         _warn(f"gains {args.gains} were tuned for robot {tuned_for}; running them on robot {running}")
+    if profile is not None and (note := profile.rd_note(float(gains.RD), str(args.gains))) is not None:
+        _warn(note)
     return gains
 
 

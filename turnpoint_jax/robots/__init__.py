@@ -59,6 +59,9 @@ DEFAULT_ROBOT = "gimor"
 FOLDER = Path(__file__).resolve().parent
 #: The method's field of view, in degrees (the paper's 180-degree scanner).
 PLANNER_FOV_DEG = 180.0
+#: [m] the least R_D - radius the tuner allows: a DRC of radius R_D about a corner keeps the disc this
+#: far off it.
+MIN_RD_CLEARANCE = 0.05
 
 #: Required number fields: (least value, whether the least value itself is allowed), with their units.
 _NUMBERS: dict[str, tuple[float, bool]] = {
@@ -145,6 +148,19 @@ class RobotProfile:
             f"{2 * half * step:g} degrees ({beams} beams; scanner.read_fov_deg up to {fov_deg:g} reads more)"
         )
         return front, note
+
+    def rd_note(self, rd: float, gains_name: str) -> str | None:
+        """A one-line note when the gains' DRC radius ``rd`` lies within ``MIN_RD_CLEARANCE`` of this robot's
+        radius: the turning-point path keeps R_D from a corner, so the disc would run onto it (R_D is a
+        gain, not part of the robot; nothing replaces it as ``Vmax`` is replaced)."""
+        radius = self.robot.radius
+        if rd >= radius + MIN_RD_CLEARANCE - 1e-9:
+            return None
+        return (
+            f"gains {gains_name}: R_D {rd:g} m is less than robot {self.name}'s radius {radius:g} m + "
+            f"{MIN_RD_CLEARANCE:g} m, so its turning-point path runs the robot onto corners; set RD in a "
+            "gains file or tune it (turnpoint tune --tune-rd)"
+        )
 
     def apply(self, cfg: SimConfig, params):
         """``cfg`` with this robot and the scan its planners read, and ``params`` with ``Vmax`` its top speed.
