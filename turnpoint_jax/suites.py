@@ -8,7 +8,9 @@ One argument names one suite:
   (``turnpoint_jax.generators``);
 - ``barn:all``, ``barn:train`` or ``barn:test`` (the BARN worlds, from the data folder);
 - ``movingai:MAP[:count=N,first=K,mpc=M]``, a ``.map`` file under the data folder's ``movingai/`` (or a
-  path) with its ``.map.scen`` scenarios.
+  path) with its ``.map.scen`` scenarios;
+- ``rosmap:MAP.yaml[:count=N,seed=S,robot_radius=R,margin=M,min_dist=D]`` or
+  ``rosmap:MAP.yaml:tasks=FILE.json``, a ROS map_server occupancy grid (``turnpoint_jax.rosmap``).
 
 Benchmark data is not shipped: its folder comes from ``data_dir`` (``--data DIR``) or the
 ``TURNPOINT_DATA`` environment variable.
@@ -95,6 +97,32 @@ def _movingai(arg: str, data_dir) -> list[WorldSpec]:
         raise WorldError(arg, "(options)", str(err)) from None
 
 
+def _rosmap(arg: str) -> list[WorldSpec]:
+    from turnpoint_jax.rosmap import load_rosmap
+
+    name, _, opts = arg[len("rosmap:") :].partition(":")
+    allowed = {
+        "count": int,
+        "seed": int,
+        "tasks": str,
+        "robot_radius": float,
+        "margin": float,
+        "min_dist": float,
+    }
+    options = _options(arg, opts, allowed)
+    path = Path(name)
+    if not path.is_file():
+        raise WorldError(arg, "(map)", f"no map YAML file {name!r}")
+    if "tasks" in options and ("count" in options or "seed" in options):
+        raise WorldError(arg, "tasks", "give tasks=FILE or count and seed, not both")
+    try:
+        return load_rosmap(path, **options)
+    except WorldError:
+        raise
+    except ValueError as err:  # an option out of range (count < 1, robot_radius <= 0, ...)
+        raise WorldError(arg, "(options)", str(err)) from None
+
+
 def resolve_suite(
     arg: str, *, data_dir: str | os.PathLike | None = None, skipped: list | None = None
 ) -> Suite:
@@ -125,6 +153,8 @@ def resolve_suite(
         specs = load_barn(data_folder(arg, data_dir), split, skipped=skipped)
     elif arg.startswith("movingai:"):
         specs = _movingai(arg, data_dir)
+    elif arg.startswith("rosmap:"):
+        specs = _rosmap(arg)
     elif _is_generator_spec(arg):
         from turnpoint_jax.generators import worlds_from_spec
 
@@ -155,7 +185,7 @@ def _check_path_like(arg: str) -> None:
             arg,
             "(spec)",
             f"no such file, and {kind!r} is no world source (generators: {known}; "
-            "or builtin:, barn:, movingai:)",
+            "or builtin:, barn:, movingai:, rosmap:)",
         )
 
 
