@@ -6,7 +6,8 @@ Every refactor since must leave each world's outcome, time, path, clearance and 
 exactly as they were, for every planner, under the default and the paper's margins. The worlds are the
 paper's four experiments and a few generated ones of each kind, streamed as ``turnpoint eval`` streams
 them, in one batch padded to the largest world's capacity class (one compiled program per case). The float32 figures are stored as the exact decimal of their value,
-so equality here is equality of bits.
+so equality here is equality of bits, with the JAX the snapshot was written with (``SNAPSHOT_JAX``);
+under another JAX version the floats are held to 1e-5 and the rest exactly.
 
 The larger recorded check (the shipped suites and a few hundred generated worlds through ``turnpoint
 eval --csv`` for every planner and both settings) is described in docs/architecture.md.
@@ -18,6 +19,7 @@ import json
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -29,6 +31,7 @@ from turnpoint_jax.types import Result, SimConfig
 from turnpoint_jax.world import capacity_class, expand_world_args
 
 SNAPSHOT = Path(__file__).parent / "data" / "golden_results.json"
+SNAPSHOT_JAX = "0.10.2"  # the JAX (and jaxlib) the snapshot was written and held with
 
 #: (planner, margins) pairs: the turning-point method under both settings; the baselines read no margin.
 CASES = (("tps", "default"), ("tps", "paper"), ("vfh", "default"), ("cvm", "default"), ("dwa", "default"))
@@ -81,10 +84,18 @@ def test_per_world_results_are_those_of_the_snapshot(snapshot, planner, settings
     expected = snapshot[_key(planner, settings)]
     got = _results(planner, settings)
     assert [r["world"] for r in got] == [r["world"] for r in expected]
+    # Bit for bit with the JAX the snapshot was written with; another XLA may round the last bits of a
+    # float differently (the lowest allowed JAX, .ci/floor, does), so there the floats agree to 1e-5
+    # and every count and outcome exactly.
+    exact = jax.__version__ == SNAPSHOT_JAX
     for g, e in zip(got, expected, strict=True):
-        # Every field of the snapshot, bit for bit; fields added to Result since are new figures.
+        # Every field of the snapshot; fields added to Result since are new figures.
         for name in (k for k in e if k != "world"):
-            assert g[name] == e[name], f"{planner}/{settings} {e['world']}: {name} {g[name]} != {e[name]}"
+            where = f"{planner}/{settings} {e['world']}: {name} {g[name]} != {e[name]}"
+            if exact or not isinstance(e[name], float):
+                assert g[name] == e[name], where
+            else:
+                assert g[name] == pytest.approx(e[name], rel=1e-5, abs=1e-6), where
 
 
 def test_the_snapshot_holds_what_a_result_held_then(snapshot):

@@ -53,3 +53,18 @@ def test_cmaes_is_an_extra_and_its_absence_is_one_line(tmp_path, monkeypatch, ca
         "turnpoint: error: --method cmaes needs evosax, an optional dependency: pip install 'turnpoint-jax[cmaes]'"
     ]
     assert not out.exists()
+
+
+def test_the_floor_check_pins_every_dependency_to_its_lower_bound():
+    """``.ci/floor`` installs ``.ci/floor-constraints.txt``: each dependency at the lowest version
+    pyproject.toml allows (jaxlib with jax), so the floors it tests are the floors declared."""
+    pins = {}
+    for line in (ROOT / ".ci" / "floor-constraints.txt").read_text(encoding="utf-8").splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[name.strip().lower()] = version.strip()
+    floors = {}
+    for dep in PYPROJECT["dependencies"]:
+        name, version = re.fullmatch(r"([A-Za-z0-9_.-]+)>=([0-9][0-9.]*)", dep).groups()
+        floors[name.lower()] = version
+    assert pins == {**floors, "jaxlib": floors["jax"]}
