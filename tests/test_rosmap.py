@@ -120,6 +120,7 @@ def test_explicit_tasks_and_the_suite_argument(tmp_path):
         ("start_in_block", "task 0", "start (3, 4) is in an obstacle"),
         ("goal_off_map", "task 0", "goal (20, 3) is outside the map"),
         ("tight_start", "task 0", "less than the robot's 0.25 m"),
+        ("tasks_not_json", "(json)", "malformed JSON at line 1"),
     ],
 )
 def test_a_bad_map_or_task_is_one_line_naming_the_file_and_field_and_exit_2(
@@ -143,7 +144,7 @@ def test_a_bad_map_or_task_is_one_line_naming_the_file_and_field_and_exit_2(
         task = [-1.0, 3.0, 0.0, 20.0, 3.0]
     elif damage == "tight_start":
         task = [2.35, 4.0, 0.0, 7.0, 3.0]  # 0.15 m from the block
-    tasks.write_text(json.dumps([task]))
+    tasks.write_text(json.dumps([task]) if damage != "tasks_not_json" else "[[-1.0, 3.0,")
     arg = f"rosmap:{path}:tasks={tasks}"
     with pytest.raises(WorldError, match=field):
         resolve_suite(arg)

@@ -35,7 +35,6 @@ field and the problem.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -44,6 +43,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from turnpoint_jax.files import read_json_file
 from turnpoint_jax.movingai import grid_to_segments
 from turnpoint_jax.world import COORDINATE_LIMIT, DEFAULT_GOAL_RADIUS, WorldError, WorldSpec
 
@@ -188,11 +188,12 @@ def _draw_tasks(free, res, count, seed, robot_radius, margin, min_dist, source) 
     height = free.shape[0]
     centres = _cell_centre(rows, cols, height, res)
     tasks = []
+    region = labels[rows, cols]
     for k in range(count):
         rng = np.random.default_rng([seed, k, _STREAM_ID])
         for _ in range(MAX_DRAWS):
             i = int(rng.integers(rows.size))
-            same = labels[rows, cols] == labels[rows[i], cols[i]]
+            same = region == region[i]
             far = np.hypot(*(centres - centres[i]).T) >= min_dist
             choices = np.flatnonzero(same & far)
             if choices.size:
@@ -210,12 +211,7 @@ def _draw_tasks(free, res, count, seed, robot_radius, margin, min_dist, source) 
 
 
 def _read_tasks(path: Path) -> list[list[float]]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise _fail(path, "(file)", f"cannot read: {e.__class__.__name__}: {e}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise _fail(path, "(json)", f"not valid JSON: {e}") from None
+    data = read_json_file(path, WorldError, allow_constants=False)
     if not isinstance(data, list) or not data:
         raise _fail(path, "(tasks)", "expected a non-empty list of [sx, sy, stheta, gx, gy]")
     for k, task in enumerate(data):
