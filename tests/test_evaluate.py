@@ -96,11 +96,16 @@ def test_csv_has_one_row_per_world_and_empty_cells_for_missing_values():
 @pytest.mark.parametrize(
     "worlds, chunk, devices, expected",
     [
-        (250, 256, 1, 250),  # the whole suite side by side
-        (250, 256, 2, 125),  # halves, not a copy of the whole suite on each device
-        (251, 256, 2, 126),  # the odd world rounds up
+        (250, 256, 1, 256),  # the whole suite side by side (its slot class: a multiple of 16)
+        (250, 256, 2, 128),  # halves, not a copy of the whole suite on each device
+        (241, 256, 2, 128),  # a share of 121 runs in its class of 128
         (1000, 256, 2, 256),  # capped by the chunk: the rest stream through
         (1, 256, 4, 2),  # never fewer than two (a batch of one compiles differently)
+        (3, 256, 1, 4),  # small suites: a power of two
+        (5, 256, 1, 8),
+        (16, 256, 1, 16),
+        (17, 256, 1, 32),  # beyond 16: a multiple of 16
+        (5, 3, 1, 3),  # a chunk below the class caps it
     ],
 )
 def test_slots_per_device_split_the_suite_over_the_devices(worlds, chunk, devices, expected):

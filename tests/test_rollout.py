@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from turnpoint_jax.gains_io import DEFAULT_GAINS, load_gains
-from turnpoint_jax.rollout import TRACE_COUNT, simulate
+from turnpoint_jax.rollout import TRACE_COUNT, program_config, simulate
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import expand_world_args, pack_worlds, world_from_dict
 
@@ -86,14 +86,39 @@ def test_a_worlds_result_does_not_depend_on_its_batch():
 
 def test_simulate_compiles_once_per_configuration():
     cfg = SimConfig.create(max_time=3.0)
-    before = TRACE_COUNT[cfg]
+    program = program_config(cfg)  # the horizon is traced: the program is keyed without it
+    before = TRACE_COUNT[program]
     worlds = pack_worlds(SCENES, segment_capacity=16, circle_capacity=1)
     simulate(worlds, GAINS, cfg)
     # New worlds of the same shapes and new gain values: no new trace.
     other = pack_worlds(list(reversed(SCENES)), segment_capacity=16, circle_capacity=1)
     simulate(other, Gains.paper(), cfg)
     simulate(other, Gains.paper_cm(), cfg, keys=jnp.zeros((3, 2), jnp.uint32))
-    assert TRACE_COUNT[cfg] - before == 1
+    # Another horizon: the same program, and each rollout stops at its own horizon.
+    short, _ = simulate(worlds, GAINS, cfg.replace(max_time=0.5))
+    assert TRACE_COUNT[program] - before == 1
+    assert np.all(np.asarray(short.steps) == 10) and not np.any(np.asarray(short.reached))
+    np.testing.assert_allclose(np.asarray(short.time_to_goal), 0.5, rtol=1e-6)
+
+
+def test_the_stream_runs_every_horizon_with_one_program():
+    """``init_states`` puts the horizon in the states and ``advance`` compiles without it: two horizons
+    share one program, and each batch times out at its own horizon (chunks of 5 steps)."""
+    from turnpoint_jax.rollout import advance, init_states
+
+    cfg = SimConfig.create(max_time=0.5, chunk_steps=5)
+    program = program_config(cfg)
+    before = TRACE_COUNT[program]
+    worlds = pack_worlds(SCENES, segment_capacity=16, circle_capacity=1)
+    keys = jnp.zeros((len(SCENES), 2), jnp.uint32)
+    for max_time, steps in ((0.5, 10), (0.75, 15)):
+        c = cfg.replace(max_time=max_time)
+        states = init_states(worlds, keys, cfg=c)
+        for _ in range(4):
+            states = advance(states, worlds, GAINS, cfg=c)
+        assert np.all(np.asarray(states.metrics.steps) == steps)  # frozen once out of time
+        assert np.all(np.asarray(states.done)) and not np.any(np.asarray(states.reached))
+    assert TRACE_COUNT[program] - before == 1
 
 
 def test_gains_vmapped_match_one_gains_set_at_a_time():

@@ -101,7 +101,7 @@ class Env:
         dtype = world.start.dtype
         zero = jnp.zeros((), dtype)
         robot = RobotState(pose=world.start, v=zero, w=zero)
-        state = SimState(robot=robot, planner=(), metrics=init_metrics(dtype), key=key)
+        state = SimState(robot=robot, planner=(), metrics=init_metrics(self.config.num_steps, dtype), key=key)
         return observe(robot, world, self.config, key), state
 
     def step(

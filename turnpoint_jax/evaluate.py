@@ -117,9 +117,13 @@ def slots_per_device(worlds: int, chunk: int, devices: int) -> int:
     for every device to hold its share of the worlds at once, and at least ``MIN_SLOTS``.
 
     Splitting a suite over more devices gives each fewer slots, not idle copies: a suite of 250 worlds
-    runs 125 slots on each of two devices, not 250.
+    runs 128 slots on each of two devices, not 256. A share is rounded up to a slot class (a power of
+    two up to 16, then a multiple of 16), so that suites of nearby sizes run one compiled program: a
+    class costs at most 15 idle slots beyond 16, and a doubling below.
     """
-    return max(MIN_SLOTS, min(chunk, -(-worlds // devices)))
+    share = -(-worlds // devices)
+    slot_class = 1 << max(share - 1, 0).bit_length() if share <= 16 else -(-share // 16) * 16
+    return max(MIN_SLOTS, min(chunk, slot_class))
 
 
 def run_worlds(

@@ -8,6 +8,11 @@ once per static configuration. Without per-step records the batch runs in chunks
 ``rollout.chunk_steps`` with an early exit once every world is done, so worlds that finish early do not
 pay for the whole horizon. A finished rollout's state is frozen, so a world's result does not depend on
 the batch it runs in.
+
+The horizon is carried in the state (``Metrics.horizon``, traced), not compiled in: the programs of
+``simulate`` (without records), ``init_states`` and ``advance`` are keyed by ``program_config(cfg)``, so
+rollouts that differ only in ``rollout.max_time`` run one compiled program. Recorded rollouts keep a
+static length (their records' time axis), so they compile per horizon.
 """
 
 from __future__ import annotations
@@ -40,17 +45,26 @@ from turnpoint_jax.types import (
 
 _SAME_POINT = 0.05  # [m] a turning point this close to the last one is the same one
 
-#: Times ``simulate`` was traced, per static configuration (for compile-once checks). Mutated only while
-#: tracing (never inside a traced computation): it counts compilations, as ``jax.jit``'s own cache would.
+#: Times ``simulate`` and ``advance`` were traced, per compiled configuration (``program_config``; for
+#: compile-once checks). Mutated only while tracing (never inside a traced computation): it counts
+#: compilations, as ``jax.jit``'s own cache would.
 TRACE_COUNT: collections.Counter = collections.Counter()
 
 
-def init_metrics(dtype=jnp.float32) -> Metrics:
-    """No step taken, nothing measured."""
+def program_config(cfg: SimConfig) -> SimConfig:
+    """The configuration a horizon-free program is compiled for: ``cfg`` with its horizon set to one
+    control step. The horizon itself travels in the state (``Metrics.horizon``), so nothing inside such
+    a program may read ``cfg.num_steps`` or ``cfg.rollout.max_time``."""
+    return cfg.replace(max_time=cfg.robot.dt)
+
+
+def init_metrics(horizon: int | Array, dtype=jnp.float32) -> Metrics:
+    """No step taken, nothing measured; the rollout times out after ``horizon`` steps."""
     zero = jnp.zeros((), dtype)
     izero = jnp.zeros((), jnp.int32)
     return Metrics(
         steps=izero,
+        horizon=jnp.asarray(horizon, jnp.int32),
         t=zero,
         done=jnp.array(False),
         reached=jnp.array(False),
@@ -69,14 +83,20 @@ def init_metrics(dtype=jnp.float32) -> Metrics:
     )
 
 
-def init_state(world: World, key: Array, cfg: SimConfig | None = None, params=None) -> SimState:
-    """The robot at rest at the world's start, with ``cfg.planner``'s initial state (default: tps)."""
+def init_state(
+    world: World, key: Array, cfg: SimConfig | None = None, params=None, *, horizon: int | Array | None = None
+) -> SimState:
+    """The robot at rest at the world's start, with ``cfg.planner``'s initial state (default: tps).
+
+    ``horizon``: steps before the rollout times out (default ``cfg.num_steps``; a traced value may be
+    given, so that one program serves every horizon)."""
     cfg = SimConfig() if cfg is None else cfg
     dtype = world.start.dtype
     zero = jnp.zeros((), dtype)
     robot = RobotState(pose=world.start, v=zero, w=zero)
     planner_state = get_planner(cfg.planner).init(params, cfg, dtype)
-    return SimState(robot=robot, planner=planner_state, metrics=init_metrics(dtype), key=key)
+    horizon = cfg.num_steps if horizon is None else horizon
+    return SimState(robot=robot, planner=planner_state, metrics=init_metrics(horizon, dtype), key=key)
 
 
 def move(
@@ -112,13 +132,14 @@ def measure(
     reached = ~collided & (safe_norm(pose[:2] - world.goal) <= world.goal_radius)
     steps = metrics.steps + 1
     t = steps * jnp.asarray(cfg.robot.dt, pose.dtype)  # not a running sum: no float drift over the horizon
-    out_of_time = steps >= cfg.num_steps
+    out_of_time = steps >= metrics.horizon
     entered_minimum = (p.mode == MODE_LOCAL_MINIMUM) & (metrics.remembered == 0)
     escaped = (metrics.remembered != 0) & (p.memory == 0)
     avoiding = p.mode != MODE_STRAIGHT
     new_point = avoiding & ~(safe_norm(p.turning_point - metrics.last_turning_point) <= _SAME_POINT)
     return Metrics(
         steps=steps,
+        horizon=metrics.horizon,
         t=t,
         done=collided | reached | out_of_time,
         reached=reached,
@@ -203,11 +224,12 @@ def rollout(world: World, gains: Gains, cfg: SimConfig, key: Array) -> tuple[Res
     return result(final), records
 
 
-def _rollout_early_exit(worlds: World, gains: Gains, cfg: SimConfig, keys: Array, gains_axis):
-    """Batched rollout in chunks of ``cfg.rollout.chunk_steps``, stopping once every world is done."""
+def _rollout_early_exit(worlds: World, gains: Gains, cfg: SimConfig, keys: Array, gains_axis, horizon):
+    """Batched rollout of ``horizon`` steps (traced) in chunks of ``cfg.rollout.chunk_steps``, stopping
+    once every world is done."""
     batched_step = jax.vmap(lambda s, w, g: step(s, w, g, cfg)[0], in_axes=(0, 0, gains_axis))
-    state = jax.vmap(lambda w, k: init_state(w, k, cfg))(worlds, keys)
-    num_chunks = -(-cfg.num_steps // cfg.rollout.chunk_steps)
+    state = jax.vmap(lambda w, k: init_state(w, k, cfg, horizon=horizon))(worlds, keys)
+    num_chunks = -(-horizon // cfg.rollout.chunk_steps)
 
     def chunk(carry):
         i, s = carry
@@ -224,13 +246,18 @@ def _rollout_early_exit(worlds: World, gains: Gains, cfg: SimConfig, keys: Array
     return jax.vmap(result)(state)
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
 def advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) -> SimState:
     """``cfg.rollout.chunk_steps`` steps of a batch of rollouts (one set of gains); finished ones stay frozen.
 
     With ``init_states`` and ``results`` this lets a caller stream worlds through a fixed batch: run a
     chunk, collect the finished rollouts, put new worlds in their slots, and run on (``evaluate`` does).
+    The horizon is the one ``init_states`` put in the states; one program serves every horizon.
     """
+    return _advance(states, worlds, gains, cfg=program_config(cfg))
+
+
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) -> SimState:
     TRACE_COUNT[cfg] += 1
     batched_step = jax.vmap(lambda s, w: step(s, w, gains, cfg)[0])
     states, _ = jax.lax.scan(
@@ -239,24 +266,28 @@ def advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) ->
     return states
 
 
-@functools.partial(jax.jit, static_argnames=("cfg",))
 def init_states(worlds: World, keys: Array, *, cfg: SimConfig) -> SimState:
-    """``init_state`` of a batch of worlds (keys (B, 2)) for ``cfg.planner``."""
-    return jax.vmap(lambda w, k: init_state(w, k, cfg))(worlds, keys)
+    """``init_state`` of a batch of worlds (keys (B, 2)) for ``cfg.planner``, ``cfg.num_steps`` each."""
+    return _init_states(worlds, keys, jnp.int32(cfg.num_steps), cfg=program_config(cfg))
+
+
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def _init_states(worlds: World, keys: Array, horizon: Array, *, cfg: SimConfig) -> SimState:
+    return jax.vmap(lambda w, k: init_state(w, k, cfg, horizon=horizon))(worlds, keys)
 
 
 results = jax.jit(jax.vmap(result))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg", "gains_batched"))
-def _simulate(worlds, gains, keys, *, cfg, gains_batched):
+def _simulate(worlds, gains, keys, horizon, *, cfg, gains_batched):
     TRACE_COUNT[cfg] += 1
     gains_axis = 0 if gains_batched else None
-    if cfg.rollout.record:
+    if cfg.rollout.record:  # records of a static length: cfg keeps its horizon (horizon == cfg.num_steps)
         return jax.vmap(lambda w, g, k: rollout(w, g, cfg, k), in_axes=(0, gains_axis, 0))(
             worlds, gains, keys
         )
-    return _rollout_early_exit(worlds, gains, cfg, keys, gains_axis), None
+    return _rollout_early_exit(worlds, gains, cfg, keys, gains_axis, horizon), None
 
 
 def simulate(
@@ -300,4 +331,6 @@ def simulate(
     if keys is None:
         keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))
     gains = jax.tree.map(lambda g: jnp.asarray(g, worlds.start.dtype), gains)
-    return _simulate(worlds, gains, keys, cfg=cfg, gains_batched=gains_batched)
+    horizon = jnp.int32(cfg.num_steps)
+    program = cfg if cfg.rollout.record else program_config(cfg)
+    return _simulate(worlds, gains, keys, horizon, cfg=program, gains_batched=gains_batched)

@@ -249,7 +249,7 @@ class Margins:
 class Rollout:
     """The rollout: its horizon, whether steps are recorded, and the early-exit period."""
 
-    max_time: float = 90.0  # [s] horizon of a rollout
+    max_time: float = 90.0  # [s] horizon of a rollout (traced where nothing is recorded: rollout.py)
     record: bool = False  # keep per-step records (pose, speeds, mode, turning point)
     chunk_steps: int = 100  # evaluation steps between early-exit checks (no-gradient rollouts)
 
@@ -273,7 +273,8 @@ class SimConfig:
     ``scanner`` (what the robot sees), ``robot`` (its body, limits and control period), ``search`` (the
     turning-point search's capacities), ``margins`` (the planner margins), ``rollout`` (horizon and
     recording) and ``planner`` (its name). Each part validates its own fields. A new value compiles a new
-    program; the gains, worlds and PRNG keys are traced and never do.
+    program; the gains, worlds and PRNG keys are traced and never do, and nor does the horizon
+    (``rollout.max_time``) of rollouts without records, which the state carries (``Metrics.horizon``).
 
     ``SimConfig.create(max_time=20.0, radius=0.3)`` and ``cfg.replace(...)`` take field names of any part
     and route each to its part.
@@ -414,11 +415,12 @@ class Metrics(NamedTuple):
     """The running figures of one rollout (``Result`` is made of them)."""
 
     steps: Array  # () int32 control steps taken while running
+    horizon: Array  # () int32 the rollout times out after this many steps (SimConfig.num_steps)
     t: Array  # () [s] time elapsed while running (steps * dt)
     done: Array  # () bool
     reached: Array  # () bool
     collided: Array  # () bool
-    time_to_goal: Array  # () [s] time when the rollout ended: arrival, collision or num_steps * dt
+    time_to_goal: Array  # () [s] time when the rollout ended: arrival, collision or horizon * dt
     path_length: Array  # () [m]
     min_clearance: Array  # () [m] smallest distance between the robot's disc and an obstacle
     turning_steps: Array  # () int32 steps spent in turning mode
