@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import TextIO
 
-from optimise.estimators import ESTIMATORS
+from optimise.estimators import ESTIMATORS, SHAPINGS
 from optimise.tune import METHODS, OUTPUT_FILES, Hyper
 from turnpoint_jax.arguments import max_time, positive_int, positive_int_up_to  # shared by every command
 from turnpoint_jax.files import check_writable
@@ -166,6 +166,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="SIGMA",
         help="grad, zeroth and blend: smoothing of the zeroth-order estimate [raw units] "
         f"({_DEFAULTS.zo_sigma:g})",
+    )
+    p.add_argument(
+        "--zo-shaping",
+        choices=SHAPINGS,
+        default=_DEFAULTS.zo_shaping,
+        help="grad, zeroth and blend: the antithetic differences as they are (none) or as signed ranks "
+        f"of their sizes, so that no single world's flip outweighs the rest ({_DEFAULTS.zo_shaping})",
     )
     p.add_argument(
         "--noise-samples",
@@ -337,6 +344,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         estimator=args.estimator,
         zo_samples=args.zo_samples,
         zo_sigma=args.zo_sigma,
+        zo_shaping=args.zo_shaping,
     )
     settings = RunSettings(
         method=args.method,

@@ -46,6 +46,31 @@ from optimise.tune import clip_worlds, row_losses, world_gradients
 
 #: The estimators ``turnpoint tune --estimator`` takes.
 ESTIMATORS = ("pathwise", "zeroth", "blend")
+#: How the zeroth-order estimate weighs its antithetic differences (``turnpoint tune --zo-shaping``).
+SHAPINGS = ("none", "signed-rank")
+
+
+def signed_ranks(diff: np.ndarray) -> np.ndarray:
+    """Each antithetic difference replaced by its sign times the rank of its size among all of them,
+    scaled to (0, 1]: ties share their mean rank, a zero difference stays 0.
+
+    The plain estimate is the mean of diff_ik eps_ik, so one world whose outcome flips (a collision on
+    one side of the pair, an arrival on the other: a difference of the whole horizon) outweighs every
+    other world's small change of time. Ranking the sizes bounds each pair's weight, as fitness shaping
+    does in evolution strategies, while the sign keeps the estimate odd in eps (the two sides of a pair
+    swapped give the same direction); the rank order of |diff| keeps the largest changes the heaviest.
+    """
+    diff = np.asarray(diff, np.float64)
+    flat = np.abs(diff).ravel()
+    order = np.argsort(flat, kind="stable")
+    ranks = np.empty(flat.size, np.float64)
+    ranks[order] = np.arange(1, flat.size + 1, dtype=np.float64)
+    # Mean rank over ties.
+    values, inverse = np.unique(flat, return_inverse=True)
+    sums = np.bincount(inverse, weights=ranks, minlength=values.size)
+    counts = np.bincount(inverse, minlength=values.size)
+    ranks = (sums / counts)[inverse]
+    return (np.sign(diff).ravel() * ranks / flat.size).reshape(diff.shape)
 
 
 class Estimate(NamedTuple):
@@ -92,10 +117,14 @@ def pathwise_rows(raw, worlds, base, damping, world_clip, *, space, cfg, scfg):
     return np.asarray(losses, np.float64), g[finite], int((~finite).sum())
 
 
-def zeroth_order_rows(raw, worlds, base, key, samples: int, sigma: float, *, space, cfg, scfg):
+def zeroth_order_rows(
+    raw, worlds, base, key, samples: int, sigma: float, *, space, cfg, scfg, shaping: str = "none"
+):
     """Per-world antithetic estimates (B, D) and each world's surrogate at ``raw`` (B,).
 
-    Rows are laid out world-major: world i's 2K perturbed rollouts, then its unperturbed one.
+    Rows are laid out world-major: world i's 2K perturbed rollouts, then its unperturbed one. With
+    ``shaping="signed-rank"`` the differences are ``signed_ranks`` of themselves (times the mean size of
+    a difference, so the estimate keeps the units of a gradient).
     """
     b, d = int(worlds.start.shape[0]), int(np.size(raw))
     eps = np.asarray(jax.random.normal(key, (b, samples, d)), np.float64)
@@ -107,6 +136,10 @@ def zeroth_order_rows(raw, worlds, base, key, samples: int, sigma: float, *, spa
     losses = row_losses(rows.reshape(b * per, d), tiled, base, space=space, cfg=cfg, scfg=scfg)
     losses = np.asarray(losses, np.float64).reshape(b, per)
     diff = (losses[:, :samples] - losses[:, samples : 2 * samples]) / (2.0 * sigma)  # (B, K)
+    if shaping == "signed-rank":
+        diff = signed_ranks(diff) * 2.0 * np.abs(diff).mean()  # mean |rank weight| is about 1/2
+    elif shaping != "none":
+        raise ValueError(f"unknown shaping {shaping!r} (known: {', '.join(SHAPINGS)})")
     grads = (diff[:, :, None] * eps).mean(axis=1)
     return losses[:, -1], grads
 
@@ -125,8 +158,10 @@ def estimate(
     space,
     cfg,
     scfg,
+    shaping: str = "none",
 ) -> Estimate:
-    """One estimate ``name`` (``ESTIMATORS``) of the minibatch mean surrogate's gradient at ``raw``."""
+    """One estimate ``name`` (``ESTIMATORS``) of the minibatch mean surrogate's gradient at ``raw``;
+    ``shaping`` weighs the zeroth-order part's differences (``SHAPINGS``)."""
     if name not in ESTIMATORS:
         raise ValueError(f"unknown estimator {name!r} (known: {', '.join(ESTIMATORS)})")
     b = int(worlds.start.shape[0])
@@ -136,7 +171,7 @@ def estimate(
         losses, rows, _ = pathwise_rows(raw, worlds, base, damping, world_clip, **static)
         grad, var = mean_and_variance(rows) if len(rows) else (np.zeros(np.size(raw)), nan)
         return Estimate(grad, losses, 1.0, var, nan, nan, b)
-    zo_losses, zo_rows = zeroth_order_rows(raw, worlds, base, key, samples, sigma, **static)
+    zo_losses, zo_rows = zeroth_order_rows(raw, worlds, base, key, samples, sigma, **static, shaping=shaping)
     g_zo, var_zo = mean_and_variance(zo_rows)
     zo_cost = b * (2 * samples + 1)
     if name == "zeroth":

@@ -95,6 +95,7 @@ class Hyper:
     estimator: str = "pathwise"  # grad: pathwise, zeroth or blend (optimise.estimators)
     zo_samples: int = 4  # grad, zeroth and blend: antithetic pairs per world
     zo_sigma: float = 0.1  # [raw units] grad, zeroth and blend: the zeroth-order estimate's smoothing
+    zo_shaping: str = "none"  # grad, zeroth and blend: weights of the differences (estimators.SHAPINGS)
     population: int = 8  # cmaes / random: candidates per step
     sigma: float = 0.3  # [raw units] cmaes initial step size
     random_range: float = 4.0  # random: candidates uniform in [-range, range] raw units
@@ -353,6 +354,7 @@ class GradientDescent(Method):
             world_clip=h.world_clip,
             samples=h.zo_samples,
             sigma=h.zo_sigma,
+            shaping=h.zo_shaping,
             **self.static,
         )
         raw, opt = self._update(state["raw"], state["opt"], jnp.asarray(est.grad, jnp.float32))

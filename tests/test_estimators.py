@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from optimise.estimators import blend_weight, directional_check, estimate, mean_and_variance
+from optimise.estimators import blend_weight, directional_check, estimate, mean_and_variance, signed_ranks
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
 from turnpoint_jax.types import Gains, SimConfig
@@ -38,6 +38,30 @@ def test_mean_and_variance_of_per_world_estimates():
 def test_blend_weight(g_fo, var_fo, g_zo, var_zo, alpha, delta):
     a, d = blend_weight(np.array(g_fo), var_fo, np.array(g_zo), var_zo)
     assert a == pytest.approx(alpha) and d == pytest.approx(delta)
+
+
+def test_signed_ranks_by_hand():
+    # Sizes 3, 1, 0, 3: ranks 3.5, 2, 1, 3.5 (the two 3s share ranks 3 and 4), over 4 differences, with
+    # their signs; the zero keeps a weight of 0.
+    out = signed_ranks(np.array([[3.0, -1.0], [0.0, -3.0]]))
+    np.testing.assert_allclose(out, [[0.875, -0.5], [0.0, -0.875]])
+
+
+def test_signed_rank_shaping_keeps_the_direction_when_a_few_pairs_flip():
+    """A linear objective g . x seen through the tuner's antithetic pairs (16 worlds x 4 pairs), with
+    three pairs' differences replaced by flips unrelated to g (a failure on one side of the pair: the
+    30 s horizon over 2 sigma = 0.2, so 150). The plain mean follows the flips; the signed ranks keep
+    g's direction (for an odd, increasing weighting f of g . eps, E[f(g . eps) eps] is parallel to g)."""
+    rng = np.random.default_rng(0)
+    g = rng.normal(size=10)
+    eps = rng.normal(size=(16, 4, 10))
+    diff = eps @ g
+    for i, k in ((3, 1), (7, 2), (11, 0)):
+        diff[i, k] = 150.0 * rng.choice([-1.0, 1.0])
+    plain = (diff[:, :, None] * eps).mean(axis=(0, 1))
+    shaped = (signed_ranks(diff)[:, :, None] * eps).mean(axis=(0, 1))
+    assert _cosine(shaped, g) > 0.85
+    assert _cosine(plain, g) < 0.3
 
 
 def _room(name, start, goal, circles=()):
@@ -80,7 +104,7 @@ def smooth():
     return setting
 
 
-def _estimate(smooth, name):
+def _estimate(smooth, name, **kw):
     return estimate(
         name,
         smooth["raw"],
@@ -94,6 +118,7 @@ def _estimate(smooth, name):
         space=smooth["space"],
         cfg=smooth["cfg"],
         scfg=smooth["scfg"],
+        **kw,
     )
 
 
@@ -108,6 +133,15 @@ def test_zeroth_order_estimate_finds_the_exact_gradient_where_the_surrogate_is_s
     assert zo.alpha == 0.0 and zo.rollouts == 2 * (2 * 64 + 1)
     assert _cosine(zo.grad, smooth["exact"]) > 0.85
     assert 0.6 < np.linalg.norm(zo.grad) / np.linalg.norm(smooth["exact"]) < 1.6
+
+
+def test_the_signed_rank_estimate_finds_the_exact_direction_where_the_surrogate_is_smooth(smooth):
+    # Same draws as the plain estimate; only the weights of the differences change. Where every
+    # difference is g . eps (no flip), ranks drop their sizes and so some information: the direction is
+    # found less closely than by the plain estimate (cosine above 0.85 there), but it is found.
+    zo = _estimate(smooth, "zeroth", shaping="signed-rank")
+    assert zo.rollouts == 2 * (2 * 64 + 1)
+    assert _cosine(zo.grad, smooth["exact"]) > 0.6
 
 
 def test_the_blend_leans_on_the_pathwise_gradient_where_both_agree(smooth):
