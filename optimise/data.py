@@ -19,9 +19,7 @@ from turnpoint_jax.evaluate import world_setting
 from turnpoint_jax.robots import RobotProfile
 from turnpoint_jax.suites import resolve_suites
 from turnpoint_jax.types import Gains, SimConfig, World
-from turnpoint_jax.world import WorldSpec, pack_worlds
-
-_CAPACITY_STEP = 16  # capacities rounded up to a multiple of this (as evaluate does)
+from turnpoint_jax.world import WorldSpec, batch_capacities, pack_worlds
 
 
 class SettingError(ValueError):
@@ -70,14 +68,9 @@ def robot_setting(
     return first[2], first[3]
 
 
-def _round_up(n: int) -> int:
-    return max(_CAPACITY_STEP, -(-n // _CAPACITY_STEP) * _CAPACITY_STEP)
-
-
 def pack_host(specs: Sequence[WorldSpec]) -> World:
-    """Worlds packed to capacities rounded up to a multiple of 16, as numpy arrays."""
-    seg = _round_up(max(len(s.segments()) for s in specs))
-    circ = _round_up(max(len(s.circles) for s in specs))
+    """Worlds packed to ``world.batch_capacities`` (as ``evaluate`` packs them), as numpy arrays."""
+    seg, circ = batch_capacities(specs)
     return jax.tree.map(np.asarray, pack_worlds(specs, segment_capacity=seg, circle_capacity=circ))
 
 

@@ -18,6 +18,7 @@ from turnpoint_jax.world import (
     PAD_SEGMENT,
     WorldError,
     WorldSpec,
+    batch_capacities,
     builtin_suite_dir,
     expand_world_args,
     list_builtin_suites,
@@ -78,6 +79,19 @@ def test_round_trip_through_dict_and_file(tmp_path):
     assert loaded.to_dict() == d
     assert loaded.source == str(path)
     assert json.loads(path.read_text()) == d
+
+
+def test_batch_capacities_round_the_largest_counts_up_to_a_step_of_16():
+    room = {"bounds": [0, 0, 10, 10], "start": [1, 1, 0], "goal": [9, 9]}
+    bare = world_from_dict({**room, "name": "bare"})  # 4 boundary walls, no circle
+    full = world_from_dict({
+        **room,
+        "name": "full",
+        "circles": [[2 + 0.3 * i, 5, 0.1] for i in range(20)],
+        "walls": [[[1, 2 + 0.5 * i], [1.2, 2 + 0.5 * i]] for i in range(13)],  # 4 + 13 = 17 segments
+    })  # fmt: skip
+    assert batch_capacities([bare]) == (16, 16)  # at least one step, even with no circle
+    assert batch_capacities([bare, full]) == (32, 32)  # 17 segments and 20 circles: the next step
 
 
 def test_spec_fields_and_defaults():

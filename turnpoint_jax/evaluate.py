@@ -36,11 +36,17 @@ from turnpoint_jax.sharding import (
     world_mesh,
 )
 from turnpoint_jax.types import Gains, Result, SimConfig, SimState, World
-from turnpoint_jax.world import MAX_HORIZON, WorldError, WorldSpec, capacity_class, pack_worlds
+from turnpoint_jax.world import (
+    MAX_HORIZON,
+    WorldError,
+    WorldSpec,
+    batch_capacities,
+    capacity_class,
+    pack_worlds,
+)
 
 DEFAULT_CHUNK = 256  # slots of the streaming batch
 MIN_SLOTS = 2  # slots of the streaming batch at least (see run_worlds)
-_CAPACITY_STEP = 16  # capacities are rounded up to a multiple of this, to share compiled programs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,10 +87,6 @@ def world_setting(spec: WorldSpec, cfg: SimConfig, gains: Gains) -> tuple[SimCon
             )
         cfg = cfg.replace(max_time=float(limit))
     return cfg, gains
-
-
-def _round_up(n: int) -> int:
-    return max(_CAPACITY_STEP, -(-n // _CAPACITY_STEP) * _CAPACITY_STEP)
 
 
 class _Progress:
@@ -153,8 +155,7 @@ def run_worlds(
     if not specs:
         return
     if capacities is None:
-        seg_cap = _round_up(max(len(s.segments()) for s in specs))
-        circ_cap = _round_up(max(len(s.circles) for s in specs))
+        seg_cap, circ_cap = batch_capacities(specs)
     else:
         seg_cap, circ_cap = capacities
     # Every device of this process (sharding.world_mesh) runs its share of the slots. A world's result

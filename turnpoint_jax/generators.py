@@ -57,9 +57,10 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from turnpoint_jax.types import Robot
 from turnpoint_jax.world import DEFAULT_GOAL_RADIUS, WorldSpec, world_from_dict
 
-ROBOT_RADIUS = 0.25  # [m] the robot's disc
+ROBOT_RADIUS = Robot().radius  # [m] the default robot's disc
 FEASIBILITY_MARGIN = 0.05  # [m] added to the robot radius by the feasibility check
 FEASIBILITY_CELL = 0.05  # [m] grid cell of the feasibility check
 START_GOAL_CLEARANCE = 0.6  # [m] no obstacle this close to a start or goal (room walls exempt)

@@ -51,7 +51,7 @@ from turnpoint_jax.types import (
     StepRecord,
 )
 from turnpoint_jax.velocity import next_linear_velocity
-from turnpoint_jax.world import WorldSpec, to_world
+from turnpoint_jax.world import WorldSpec, batch_capacities, to_world
 
 # Okabe-Ito palette.
 BLACK = "#000000"
@@ -444,17 +444,11 @@ class StepView(NamedTuple):
     v_nv: float  # [m/s] next heading velocity
 
 
-_CAPACITY_STEP = 16  # world capacities are rounded up to a multiple of this, to share compiled programs
-
-
 def padded_world(spec: WorldSpec):
-    """``to_world(spec)`` with capacities rounded up to a multiple of 16: worlds of similar size then
-    share the compiled scans of the figures (padding is masked out, so nothing else changes)."""
-
-    def up(n: int) -> int:
-        return max(_CAPACITY_STEP, -(-n // _CAPACITY_STEP) * _CAPACITY_STEP)
-
-    return to_world(spec, segment_capacity=up(len(spec.segments())), circle_capacity=up(len(spec.circles)))
+    """``to_world(spec)`` at ``world.batch_capacities([spec])``: worlds of similar size then share the
+    compiled scans of the figures (padding is masked out, so nothing else changes)."""
+    seg, circ = batch_capacities([spec])
+    return to_world(spec, segment_capacity=seg, circle_capacity=circ)
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))

@@ -44,13 +44,14 @@ import numpy as np
 from scipy import ndimage
 
 from turnpoint_jax.files import read_json_file
+from turnpoint_jax.generators import ROBOT_RADIUS
 from turnpoint_jax.movingai import grid_to_segments
 from turnpoint_jax.world import COORDINATE_LIMIT, DEFAULT_GOAL_RADIUS, WorldError, WorldSpec
 
 REQUIRED_FIELDS = ("image", "resolution", "origin", "occupied_thresh", "free_thresh", "negate")
 MODES = ("trinary", "scale")
 DEFAULT_COUNT = 10
-DEFAULT_ROBOT_RADIUS = 0.25  # [m] the default robot's disc (gimor)
+DEFAULT_ROBOT_RADIUS = ROBOT_RADIUS  # [m] the default robot's disc, as the generators draw for
 DEFAULT_MARGIN = 0.05  # [m] as the generators' feasibility check
 DEFAULT_MIN_DIST = 2.0  # [m] between a drawn start and goal
 FIT_CELLS = 1.25  # cells of room beyond robot_radius + margin for a drawn start or goal

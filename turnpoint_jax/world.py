@@ -701,6 +701,22 @@ MIN_SEGMENT_CAPACITY = 64  # capacity_class never goes below these (few small cl
 MIN_CIRCLE_CAPACITY = 16
 
 
+#: A batch of several worlds is packed to capacities rounded up to a multiple of this, so that batches of
+#: similar worlds share one compiled program (padding is masked out). A world evaluated by itself uses
+#: its own ``capacity_class``.
+CAPACITY_STEP = 16
+
+
+def batch_capacities(specs: Sequence[WorldSpec]) -> tuple[int, int]:
+    """(segment, circle) capacities of a batch of ``specs``: the largest counts rounded up to a multiple
+    of ``CAPACITY_STEP``, and at least one step."""
+
+    def up(n: int) -> int:
+        return max(CAPACITY_STEP, -(-n // CAPACITY_STEP) * CAPACITY_STEP)
+
+    return up(max(len(s.segments()) for s in specs)), up(max(len(s.circles) for s in specs))
+
+
 def capacity_class(spec: WorldSpec) -> tuple[int, int]:
     """(segment, circle) capacities a world is evaluated at: its own counts rounded up to a power of two.
 
