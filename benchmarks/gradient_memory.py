@@ -3,7 +3,7 @@
     PYTHONPATH=. python benchmarks/gradient_memory.py [--worlds 256] [--steps 2400] [--no-remat-step]
         [--remat-chunk]
 
-Compiles the tuner's per-world gradient (``optimise.tune.placed_world_gradients``: the surrogate of every
+Compiles the tuner's per-world gradient (``optimise.batches.placed_world_gradients``: the surrogate of every
 world differentiated in that world's raw gains, the backward pass clipped as ``turnpoint tune`` does) for a
 batch of generated worlds (``random:N:seed=0``) and a horizon of ``--steps`` control steps, and prints
 ``compiled.memory_analysis()``: the temporaries XLA allocates, the arguments and the outputs. By default
@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from optimise.batches import placed_world_gradients
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
-from optimise.tune import placed_world_gradients
 from turnpoint_jax.suites import resolve_suite
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import pack_worlds

@@ -1,5 +1,5 @@
-"""What one more robot costs: the compile of its program (its radius, limits, scanner and horizon are
-static) against the run time of 16 generated worlds with it.
+"""What one more robot costs: the compile of its program (its radius, limits and scanner are static;
+the horizon is traced) against the run time of 16 generated worlds with it.
 
     JAX_ENABLE_COMPILATION_CACHE=false PYTHONPATH=. python benchmarks/robot_compile.py
 

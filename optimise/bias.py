@@ -29,10 +29,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from optimise.batches import aggregate, population_losses, world_gradients
 from optimise.data import load_set
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
-from optimise.tune import aggregate, population_losses, world_gradients
 from turnpoint_jax.gains_io import load_gains
 from turnpoint_jax.rollout import simulate
 from turnpoint_jax.types import Gains, SimConfig, World

@@ -11,7 +11,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from optimise.tune import Method, RunSettings, StepInfo, population_losses
+from optimise.batches import population_losses
+from optimise.methods import Method, RunSettings, StepInfo
 
 
 class CMAES(Method):

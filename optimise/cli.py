@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import TextIO
 
 from optimise.estimators import ESTIMATORS, SHAPINGS
-from optimise.tune import METHODS, OUTPUT_FILES, Hyper
+from optimise.methods import Hyper
+from optimise.tune import METHODS, OUTPUT_FILES
 from turnpoint_jax.arguments import max_time, positive_int, positive_int_up_to  # shared by every command
 from turnpoint_jax.files import check_writable
 
@@ -293,9 +294,10 @@ def _robot_name(train, robot) -> str:
 
 def _run(args: argparse.Namespace, out: TextIO) -> int:
     from optimise.data import SettingError, load_sets
+    from optimise.methods import RunSettings
     from optimise.objective import SurrogateConfig
     from optimise.params import BoundsError, from_gains, make_space
-    from optimise.tune import RunError, RunSettings, Tuner
+    from optimise.tune import RunError, Tuner
     from turnpoint_jax.gains_io import load_gains
     from turnpoint_jax.robots import load_robot
 

@@ -5,7 +5,7 @@ parameters (``optimise.params``). Three estimates of its gradient, each with its
 
 * **pathwise** (first order): each world's autodiff gradient through the rollout, with the backward
   pass's damping (``objective._damp``) and each world cut to ``world_clip`` times the minibatch median
-  norm (``tune.aggregate``). Cheap (one forward and one backward pass) and of low variance where the
+  norm (``batches.aggregate``). Cheap (one forward and one backward pass) and of low variance where the
   rollout is smooth, but biased where the turning-point search switches or the closed loop amplifies
   small changes: on a fast robot its direction can point uphill (docs: ``optimise/README.md``).
 * **zeroth order**: for each world i, K antithetic Gaussian samples eps_ik of its own,
@@ -42,7 +42,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from optimise.tune import clip_worlds, row_losses, world_gradients
+from optimise.batches import clip_worlds, row_losses, world_gradients
 
 #: The estimators ``turnpoint tune --estimator`` takes.
 ESTIMATORS = ("pathwise", "zeroth", "blend")
@@ -109,7 +109,7 @@ def blend_weight(g_fo: np.ndarray, var_fo: float, g_zo: np.ndarray, var_zo: floa
 
 
 def pathwise_rows(raw, worlds, base, damping, world_clip, *, space, cfg, scfg):
-    """(losses (B,), per-world gradients (B, D) cut as ``tune.aggregate`` cuts them, worlds dropped)."""
+    """(losses (B,), per-world gradients (B, D) cut as ``batches.aggregate`` cuts them, worlds dropped)."""
     b = int(worlds.start.shape[0])
     raw_b = np.broadcast_to(np.asarray(raw, np.float32), (b, np.size(raw)))
     losses, grads = world_gradients(raw_b, worlds, base, damping, space=space, cfg=cfg, scfg=scfg)

@@ -46,7 +46,7 @@ from jax import Array
 
 from turnpoint_jax.geometry import safe_norm
 from turnpoint_jax.robot import clearance
-from turnpoint_jax.rollout import init_state, step
+from turnpoint_jax.rollout import default_keys, init_state, step
 from turnpoint_jax.turning_point import DECISION
 from turnpoint_jax.types import Gains, RobotState, SimConfig, SimState, World
 
@@ -199,7 +199,7 @@ def surrogate_terms(
     if scfg.noise_samples > 1:
         return _noise_averaged(worlds, gains, cfg, scfg, gains_batched=gains_batched, damping=damping)
     batch = worlds.start.shape[0]
-    keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))  # simulate's default keys
+    keys = default_keys(batch)  # simulate's
     return _terms(worlds, gains, keys, cfg, scfg, gains_batched=gains_batched, damping=damping)
 
 
@@ -265,7 +265,7 @@ def hard_objective(worlds: World, gains: Gains, cfg: SimConfig, *, weight=None) 
       worlds: batched worlds (leading axis B), possibly split over devices and padded.
       gains: one set of gains for every world.
       cfg: static configuration; ``cfg.rollout.max_time`` is what a failure counts.
-      weight: optional (B,) 1 for the worlds to count, 0 for padding rows (``optimise.tune._place``);
+      weight: optional (B,) 1 for the worlds to count, 0 for padding rows (``optimise.batches.place``);
         default: every world counts.
     """
     from turnpoint_jax.rollout import simulate

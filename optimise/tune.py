@@ -14,8 +14,6 @@ and ``DIR/learning_curve.png`` with every method found in DIR.
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import json
 import math
 import os
@@ -30,17 +28,16 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
-from jax.sharding import Mesh
 
+from optimise.batches import place
 from optimise.data import WorldSet, take
-from optimise.objective import SurrogateConfig, hard_objective, surrogate_terms
-from optimise.params import Space, to_gains
+from optimise.gradient import GradientDescent
+from optimise.methods import Method, RunSettings
+from optimise.objective import hard_objective
+from optimise.params import to_gains
 from turnpoint_jax.files import atomic_write, atomic_write_text
 from turnpoint_jax.gains_io import gains_to_dict, save_gains
-from turnpoint_jax.robots import DEFAULT_ROBOT
-from turnpoint_jax.sharding import padded_size, replicate, shard_batch, world_mesh
-from turnpoint_jax.types import Gains, SimConfig, World
+from turnpoint_jax.types import Gains, World
 
 METHODS = ("grad", "cmaes", "random")
 HISTORY_COLUMNS = (
@@ -55,94 +52,6 @@ HISTORY_COLUMNS = (
 OUTPUT_FILES = ("gains.json", "history.csv", "run.json", "checkpoint.npz")
 CURVE_FILE = "learning_curve.png"
 CURVE_COLUMNS = ("rollouts", "val_time_s", "val_success", "wall_time_s")  # what the learning curve plots
-_FORMAT = 1
-
-
-def _place(tree: Any, mesh: Mesh | None = None) -> tuple[Any, jax.Array]:
-    """A batch split over the devices for data-parallel work, padded to a multiple of their count.
-
-    Every batch the tuner runs (the rows of a gradient step, the candidates x worlds of a population,
-    the validation worlds) goes through here. Padding rows are copies of the last row, so they run like
-    any other; ``weight`` keeps them out of every mean.
-
-    Args:
-      tree: pytree of arrays with a common leading axis B.
-      mesh: the devices (default: ``sharding.world_mesh()``, this process's devices).
-
-    Returns:
-      (tree of leading size B' = ``padded_size(B)`` split over the mesh's world axis, weight (B',)
-      float32: 1 for the B real rows, 0 for the padding), both placed alike. On one device B' = B.
-    """
-    mesh = world_mesh() if mesh is None else mesh
-    b = int(np.shape(jax.tree.leaves(tree)[0])[0])
-    weight = np.zeros(padded_size(b, mesh), np.float32)
-    weight[:b] = 1.0
-    return shard_batch(tree, mesh), shard_batch(weight, mesh)
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class Hyper:
-    """Method settings (saved in run.json and compared on resume)."""
-
-    lr: float = 0.05  # [raw units] Adam peak learning rate
-    warmup: int = 5  # steps of linear warm-up
-    half_life: int = 100  # steps: the learning rate halves every this many steps after warm-up
-    global_clip: float = 10.0  # optax clip_by_global_norm of the aggregated gradient
-    world_clip: float = 3.0  # a world's gradient norm is cut to this times the minibatch median
-    decay: float = 1.0  # backward pass: a step's influence on later costs fades by this factor per step
-    state_clip: float = 10.0  # backward pass: cotangent of the robot's state cut to this norm per step
-    smooth: float = 0.0  # [raw units] randomised smoothing: each world's gains perturbed by N(0, smooth^2)
-    estimator: str = "pathwise"  # grad: pathwise, zeroth or blend (optimise.estimators)
-    zo_samples: int = 4  # grad, zeroth and blend: antithetic pairs per world
-    zo_sigma: float = 0.1  # [raw units] grad, zeroth and blend: the zeroth-order estimate's smoothing
-    zo_shaping: str = "none"  # grad, zeroth and blend: weights of the differences (estimators.SHAPINGS)
-    population: int = 8  # cmaes / random: candidates per step
-    sigma: float = 0.3  # [raw units] cmaes initial step size
-    random_range: float = 4.0  # random: candidates uniform in [-range, range] raw units
-    val_every: int = 5  # validate every this many steps (and at step 0)
-    checkpoint_every: int = 1  # checkpoint every this many steps
-
-
-@dataclasses.dataclass(frozen=True, kw_only=True)
-class RunSettings:
-    """Everything that defines a run; two runs with equal settings compute the same steps."""
-
-    method: str
-    train: tuple[str, ...]
-    val: tuple[str, ...]
-    batch: int
-    seed: int
-    gains_name: str
-    start: Gains  # start gains (the setting's Vmax)
-    space: Space
-    cfg: SimConfig
-    scfg: SurrogateConfig
-    hyper: Hyper
-    robot: str = DEFAULT_ROBOT  # the robot profile tuned for (``--robot``)
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "format": _FORMAT,
-            "method": self.method,
-            "train": list(self.train),
-            "val": list(self.val),
-            "batch": self.batch,
-            "seed": self.seed,
-            "gains": self.gains_name,
-            "start_gains": gains_to_dict(self.start),
-            "tuned": {
-                f: [lo, hi] for f, lo, hi in zip(self.space.fields, self.space.lo, self.space.hi, strict=True)
-            },
-            "robot": {
-                "name": self.robot,
-                "radius_m": self.cfg.robot.radius,
-                "vmax_mps": float(self.start.Vmax),
-            },
-            "planner_settings": self.cfg.settings() if hasattr(self.cfg, "settings") else None,
-            "max_time_s": self.cfg.rollout.max_time,
-            "surrogate": dataclasses.asdict(self.scfg),
-            "hyper": dataclasses.asdict(self.hyper),
-        }
 
 
 class Validation(NamedTuple):
@@ -151,223 +60,15 @@ class Validation(NamedTuple):
     collision: float
 
 
-# ---------------------------------------------------------------------------------------------
-# Jitted pieces. ``space``, ``cfg`` and ``scfg`` are static; gains, worlds and raw parameters traced.
-# The public functions place their batch over the devices (``_place``) and call the jitted ones.
-
-
-def _batched_gains(raw_b: jax.Array, base: Gains, space: Space) -> Gains:
-    return jax.vmap(lambda r: to_gains(r, base, space))(raw_b)
-
-
-@functools.partial(jax.jit, static_argnames=("space", "cfg", "scfg"))
-def placed_world_gradients(raw_b, worlds: World, weight, base: Gains, damping, *, space, cfg, scfg):
-    """``world_gradients`` on a placed batch: the loss summed with ``weight`` (B,), so a padding row
-    (weight 0) gets a zero gradient; the sum over the devices' shares is the one all-reduce."""
-
-    def total(r):
-        gains = _batched_gains(r, base, space)
-        terms = surrogate_terms(worlds, gains, cfg, scfg, gains_batched=True, damping=damping)
-        return jnp.sum(weight * terms.total), terms.total
-
-    (_, losses), grads = jax.value_and_grad(total, has_aux=True)(raw_b)
-    return losses, grads
-
-
-def world_gradients(raw_b, worlds: World, base: Gains, damping, *, space, cfg, scfg, mesh=None):
-    """Surrogate of each world and its gradient in that world's own raw parameters, data-parallel.
-
-    The rows are split over the devices (``_place``; padded to a multiple of their count), each device
-    differentiates its share, and the padding rows are dropped again.
-
-    Args:
-      raw_b: (B, D) raw parameters, one row per world (the same row repeated, or perturbed rows).
-      worlds: (B, ...) worlds.
-      base: gains of the untuned fields.
-      damping: (2,) (decay per step, clip) of the backward pass through the state; (1, inf) is exact.
-      mesh: the devices to split over (default: this process's devices).
-
-    Returns:
-      (losses (B,) [s], gradients (B, D) [s per raw unit]).
-    """
-    mesh = world_mesh() if mesh is None else mesh
-    b = int(raw_b.shape[0])
-    (raw_p, worlds_p), weight = _place((raw_b, worlds), mesh)
-    base, damping = replicate((base, jnp.asarray(damping)), mesh)
-    losses, grads = placed_world_gradients(
-        raw_p, worlds_p, weight, base, damping, space=space, cfg=cfg, scfg=scfg
-    )
-    if losses.shape[0] != b:
-        losses, grads = losses[:b], grads[:b]
-    return losses, grads
-
-
-@functools.partial(jax.jit, static_argnames=("p", "b", "space", "cfg", "scfg"))
-def _population_means(raw_rows, worlds: World, base: Gains, *, p, b, space, cfg, scfg):
-    """(P,) per-candidate means over a placed batch of P x B rollouts; the padding rows after the first
-    P x B are left out."""
-    terms = surrogate_terms(worlds, _batched_gains(raw_rows, base, space), cfg, scfg, gains_batched=True)
-    return terms.total[: p * b].reshape(p, b).mean(axis=1)
-
-
-def population_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, mesh=None):
-    """(P,) mean surrogate over the worlds of each of P candidates (one batch of P x B rollouts).
-
-    The P x B rollouts (candidate-major: row c * B + i is candidate c on world i) are split over the
-    devices (``_place``); the padding rows are dropped before the means.
-    """
-    mesh = world_mesh() if mesh is None else mesh
-    p, b = int(raw_p.shape[0]), int(worlds.start.shape[0])
-    rows = np.repeat(np.asarray(raw_p), b, axis=0)
-    tiled = jax.tree.map(lambda x: np.tile(np.asarray(x), (p,) + (1,) * (np.ndim(x) - 1)), worlds)
-    (rows, tiled), _ = _place((rows, tiled), mesh)
-    return _population_means(rows, tiled, replicate(base, mesh), p=p, b=b, space=space, cfg=cfg, scfg=scfg)
-
-
-@functools.partial(jax.jit, static_argnames=("space", "cfg", "scfg"))
-def _row_losses(raw_rows, worlds: World, base: Gains, *, space, cfg, scfg):
-    return surrogate_terms(worlds, _batched_gains(raw_rows, base, space), cfg, scfg, gains_batched=True).total
-
-
-def row_losses(raw_rows, worlds: World, base: Gains, *, space, cfg, scfg, mesh=None) -> np.ndarray:
-    """(R,) surrogate of row r's raw parameters on row r's world (forward rollouts only), data-parallel.
-
-    Args:
-      raw_rows: (R, D) raw parameters, one row per rollout.
-      worlds: (R, ...) the world of each row.
-    """
-    mesh = world_mesh() if mesh is None else mesh
-    r = int(raw_rows.shape[0])
-    (rows, tiled), _ = _place((np.asarray(raw_rows, np.float32), worlds), mesh)
-    losses = _row_losses(rows, tiled, replicate(base, mesh), space=space, cfg=cfg, scfg=scfg)
-    return np.asarray(losses)[:r]
-
-
-def aggregate(grads: np.ndarray, world_clip: float) -> tuple[np.ndarray, int]:
-    """Mean of per-world gradients, each cut to ``world_clip`` times the median norm; non-finite dropped.
-
-    Returns:
-      (mean gradient (D,), number of worlds dropped for a non-finite gradient).
-    """
-    g, finite = clip_worlds(grads, world_clip)
-    return g.sum(axis=0) / max(int(finite.sum()), 1), int((~finite).sum())
-
-
-def clip_worlds(grads: np.ndarray, world_clip: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-world gradients (B, D), each cut to ``world_clip`` times the median norm of the finite ones.
-
-    Returns:
-      (the cut gradients, zero rows for the non-finite ones; (B,) bool, the finite rows).
-    """
-    grads = np.asarray(grads, np.float64)
-    finite = np.all(np.isfinite(grads), axis=1)
-    g = np.where(finite[:, None], grads, 0.0)
-    norms = np.linalg.norm(g, axis=1)
-    if finite.any():
-        cap = world_clip * np.median(norms[finite])
-        scale = np.where(norms > cap, cap / np.maximum(norms, 1e-30), 1.0)
-        g = g * scale[:, None]
-    return g, finite
-
-
 def _strong(tree):
     """Arrays as plain (strongly typed) device arrays, the form a restored checkpoint has."""
     return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)), tree)
 
 
-# ---------------------------------------------------------------------------------------------
-# Methods. Each keeps its whole state in a pytree of arrays (saved in the checkpoint).
-
-
-class StepInfo(NamedTuple):
-    loss: float  # [s] training loss of the step (see README: what each method reports)
-    rollouts: int  # training rollouts the step spent
-
-
-class Method:
-    """Interface: ``init(raw0) -> state``, ``step(state, i, key, worlds) -> (state, info)``, ``params``."""
-
-    def __init__(self, settings: RunSettings):
-        self.s = settings
-        self.static = {"space": settings.space, "cfg": settings.cfg, "scfg": settings.scfg}
-
-    def init(self, raw0: np.ndarray) -> Any:
-        raise NotImplementedError
-
-    def step(self, state: Any, index: int, key: jax.Array, worlds: World) -> tuple[Any, StepInfo]:
-        raise NotImplementedError
-
-    def params(self, state: Any) -> np.ndarray:
-        raise NotImplementedError
-
-
-class GradientDescent(Method):
-    """Adam (optax) on the pathwise gradient of the surrogate, per-world clipping, optional smoothing."""
-
-    def __init__(self, settings: RunSettings):
-        super().__init__(settings)
-        h = settings.hyper
-        schedule = optax.warmup_exponential_decay_schedule(
-            init_value=0.0,
-            peak_value=h.lr,
-            warmup_steps=h.warmup,
-            transition_steps=h.half_life,
-            decay_rate=0.5,
-        )
-        self.opt = optax.chain(optax.clip_by_global_norm(h.global_clip), optax.adam(schedule))
-        self._update = jax.jit(self._apply)
-
-    def _apply(self, raw, opt_state, grad):
-        updates, opt_state = self.opt.update(grad, opt_state, raw)
-        return optax.apply_updates(raw, updates), opt_state
-
-    def init(self, raw0):
-        raw = jnp.asarray(raw0, jnp.float32)
-        return {"raw": raw, "opt": self.opt.init(raw)}
-
-    def step(self, state, index, key, worlds):
-        if self.s.hyper.estimator != "pathwise":
-            return self._estimated_step(state, key, worlds)
-        b = worlds.start.shape[0]
-        raw_b = jnp.broadcast_to(state["raw"], (b, state["raw"].shape[0]))
-        if self.s.hyper.smooth > 0.0:
-            noise = jax.random.normal(jax.random.fold_in(key, 1), raw_b.shape, raw_b.dtype)
-            raw_b = raw_b + self.s.hyper.smooth * noise
-        damping = jnp.asarray([self.s.hyper.decay, self.s.hyper.state_clip], jnp.float32)
-        losses, grads = world_gradients(raw_b, worlds, self.s.start, damping, **self.static)
-        grad, _ = aggregate(grads, self.s.hyper.world_clip)
-        raw, opt = self._update(state["raw"], state["opt"], jnp.asarray(grad, jnp.float32))
-        return {"raw": raw, "opt": opt}, StepInfo(float(np.mean(np.asarray(losses))), b)
-
-    def _estimated_step(self, state, key, worlds):
-        """A step on the zeroth-order or blended estimate (``optimise.estimators``)."""
-        from optimise.estimators import estimate
-
-        h = self.s.hyper
-        est = estimate(
-            h.estimator,
-            np.asarray(state["raw"]),
-            worlds,
-            self.s.start,
-            key=jax.random.fold_in(key, 4),
-            damping=np.asarray([h.decay, h.state_clip], np.float32),
-            world_clip=h.world_clip,
-            samples=h.zo_samples,
-            sigma=h.zo_sigma,
-            shaping=h.zo_shaping,
-            **self.static,
-        )
-        raw, opt = self._update(state["raw"], state["opt"], jnp.asarray(est.grad, jnp.float32))
-        return {"raw": raw, "opt": opt}, StepInfo(float(np.mean(est.losses)), est.rollouts)
-
-    def params(self, state):
-        return np.asarray(state["raw"])
-
-
 def make_method(settings: RunSettings) -> Method:
     if settings.method == "grad":
         return GradientDescent(settings)
-    from optimise.blackbox import CMAES, RandomSearch
+    from optimise.blackbox import CMAES, RandomSearch  # evosax is imported there, when CMA-ES is asked for
 
     return {"cmaes": CMAES, "random": RandomSearch}[settings.method](settings)
 
@@ -516,7 +217,7 @@ class Tuner:
         self.folder = folder
         self.method = make_method(settings)
         self.key = jax.random.PRNGKey(settings.seed)
-        self._val_worlds, self._val_weight = _place(val.worlds)
+        self._val_worlds, self._val_weight = place(val.worlds)
 
     def gains(self, raw: np.ndarray) -> Gains:
         return to_gains(jnp.asarray(raw, jnp.float32), self.s.start, self.s.space)

@@ -23,9 +23,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from optimise.batches import aggregate
+from optimise.methods import Hyper
 from optimise.objective import SurrogateConfig, surrogate_terms
 from optimise.params import BOUNDS, BoundsError, from_gains, make_space, rd_bounds, to_gains
-from optimise.tune import HISTORY_COLUMNS, Hyper, RunError, aggregate, history_csv, plot_curves, read_history
+from optimise.tune import HISTORY_COLUMNS, RunError, history_csv, plot_curves, read_history
 from turnpoint_jax import cli
 from turnpoint_jax.control import lyapunov_derivative
 from turnpoint_jax.gains_io import load_gains_file

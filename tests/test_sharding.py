@@ -101,7 +101,7 @@ print("ok")
 _TUNER_SCRIPT = """
 import json
 import numpy as np, jax
-from optimise import tune
+from optimise import batches
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
 from turnpoint_jax import sharding
@@ -124,14 +124,14 @@ raw_b = raw0[None] + 0.1 * np.asarray(jax.random.normal(jax.random.PRNGKey(3), (
 damping = np.asarray([1.0, 10.0], np.float32)
 mesh = sharding.world_mesh()
 assert mesh.size == 4, mesh
-placed, weight = tune._place(worlds, mesh)
+placed, weight = batches.place(worlds, mesh)
 assert placed.start.shape[0] == 8 and np.asarray(weight).tolist() == [1.0] * 6 + [0.0] * 2
 assert len(weight.sharding.device_set) == 4
 out = {}
 for name, m in (("one", sharding.world_mesh(jax.devices()[:1])), ("four", mesh)):
-    losses, grads = tune.world_gradients(raw_b, worlds, base, damping, **static, mesh=m)
+    losses, grads = batches.world_gradients(raw_b, worlds, base, damping, **static, mesh=m)
     out[name] = {"losses": np.asarray(losses).tolist(), "grads": np.asarray(grads).tolist(),
-                 "mean": tune.aggregate(np.asarray(grads), 3.0)[0].tolist()}
+                 "mean": batches.aggregate(np.asarray(grads), 3.0)[0].tolist()}
 print(json.dumps(out))
 """
 

@@ -4,8 +4,6 @@ Importing the package registers the built-in planners (``tps`` and the baselines
 before anything else runs.
 """
 
-from importlib import metadata as _metadata
-
 from turnpoint_jax import (
     baselines,
     control,
@@ -32,12 +30,8 @@ from turnpoint_jax.types import (
     StepRecord,
     World,
 )
+from turnpoint_jax.version import __version__
 from turnpoint_jax.world import WorldError, WorldSpec, load_world, pack_worlds, to_world
-
-try:
-    __version__ = _metadata.version("turnpoint-jax")  # the installed distribution's (pyproject.toml)
-except _metadata.PackageNotFoundError:  # a source tree used without installing it
-    __version__ = "0+unknown"
 
 __all__ = [
     "__version__",

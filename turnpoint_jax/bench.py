@@ -40,7 +40,7 @@ import numpy as np
 from turnpoint_jax import planner, registry
 from turnpoint_jax.raycast import raycast
 from turnpoint_jax.robots import RobotProfile
-from turnpoint_jax.rollout import advance, init_states
+from turnpoint_jax.rollout import advance, default_keys, init_states
 from turnpoint_jax.sharding import device_summary, machine_summary, replicate, shard_batch, world_mesh
 from turnpoint_jax.types import Gains, SimConfig, World
 from turnpoint_jax.world import WorldSpec, pack_worlds, world_from_dict
@@ -182,7 +182,7 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     segments = int(host_worlds.segments.shape[1])
     n = opts.worlds
     worlds = shard_batch(host_worlds, mesh)
-    keys = shard_batch(np.broadcast_to(np.asarray(jax.random.PRNGKey(0)), (n, 2)), mesh)
+    keys = shard_batch(default_keys(n), mesh)
     report: dict[str, Any] = {
         "sizes": {
             "worlds": n,
@@ -285,7 +285,7 @@ def _early_exit(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, m
     capacities, so up to ``early_exit_worlds`` worlds they reuse the step's compiled program.
     """
     n = min(opts.worlds, opts.early_exit_worlds)
-    keys = shard_batch(np.broadcast_to(np.asarray(jax.random.PRNGKey(0)), (n, 2)), mesh)
+    keys = shard_batch(default_keys(n), mesh)
     capacity = {
         "segment_capacity": host_worlds.segments.shape[1],
         "circle_capacity": host_worlds.circles.shape[1],
@@ -329,13 +329,14 @@ def _early_exit(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, m
 
 
 def _gradient(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, mesh, report) -> dict[str, Any]:
-    """The tuner's gradient (``optimise.tune.world_gradients``: every world's surrogate in its own raw
+    """The tuner's gradient (``optimise.batches.world_gradients``: every world's surrogate in its own raw
     gains, the backward pass damped as ``turnpoint tune`` does) against the same surrogate's forward
     value, on the same batch and horizon."""
     try:
+        from optimise.batches import world_gradients
+        from optimise.methods import Hyper
         from optimise.objective import SurrogateConfig, surrogate_terms
         from optimise.params import from_gains, make_space, to_gains
-        from optimise.tune import Hyper, world_gradients
     except ImportError as e:
         return {
             "available": False,
@@ -369,7 +370,7 @@ def _gradient(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, mes
     t_steps = n * opts.steps / report["step"]["world_steps_per_s"]
     return {
         "available": True,
-        "objective": "optimise.tune.world_gradients of optimise.objective.surrogate_terms",
+        "objective": "optimise.batches.world_gradients of optimise.objective.surrogate_terms",
         "worlds": n,
         "steps": opts.steps,
         "surrogate_s": t_forward,

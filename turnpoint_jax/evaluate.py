@@ -25,7 +25,7 @@ from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.metrics import suite_statistics
 from turnpoint_jax.results import config_dict, summary, unbatch, world_row
 from turnpoint_jax.robots import RobotProfile, load_robot, robot_names
-from turnpoint_jax.rollout import advance, init_states
+from turnpoint_jax.rollout import advance, default_keys, init_states
 from turnpoint_jax.rollout import results as batch_results
 from turnpoint_jax.sharding import (
     device_summary,
@@ -166,7 +166,7 @@ def run_worlds(
     # move a result by a float32 ulp; every batch of two or more gives the same bits.
     per_device = slots_per_device(len(specs), chunk, mesh.size) if slots is None else max(MIN_SLOTS, slots)
     size = mesh.size * per_device
-    keys = shard_batch(np.broadcast_to(jax.random.PRNGKey(0), (size, 2)), mesh)  # simulate's default key
+    keys = shard_batch(default_keys(size), mesh)  # simulate's default keys
     gains = replicate(gains, mesh)
 
     def pack(indices) -> World:

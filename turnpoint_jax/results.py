@@ -30,6 +30,7 @@ from turnpoint_jax.types import (
     SimConfig,
     StepRecord,
 )
+from turnpoint_jax.version import __version__
 from turnpoint_jax.world import WorldSpec
 
 MODE_NAMES = {MODE_STRAIGHT: "straight", MODE_TURNING: "turning", MODE_LOCAL_MINIMUM: "local minimum"}
@@ -318,8 +319,6 @@ REPORT_SCHEMA_VERSION = 1
 
 def stamped(report: Mapping[str, Any]) -> dict[str, Any]:
     """``report`` led by ``schema_version`` and ``turnpoint_jax_version`` (the package that wrote it)."""
-    from turnpoint_jax import __version__
-
     head = {"schema_version": REPORT_SCHEMA_VERSION, "turnpoint_jax_version": __version__}
     return {**head, **{k: v for k, v in report.items() if k not in head}}
 

@@ -22,6 +22,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from turnpoint_jax.geometry import safe_norm
@@ -56,6 +57,15 @@ def program_config(cfg: SimConfig) -> SimConfig:
     control step. The horizon itself travels in the state (``Metrics.horizon``), so nothing inside such
     a program may read ``cfg.num_steps`` or ``cfg.rollout.max_time``."""
     return cfg.replace(max_time=cfg.robot.dt)
+
+
+def default_keys(batch: int) -> np.ndarray:
+    """The noise keys of a batch when none are given: ``PRNGKey(0)`` for every world, (batch, 2) uint32
+    (host numpy, also when called while tracing). ``simulate``, the evaluation stream, the tuner's
+    objective and the benchmark all use these."""
+    with jax.ensure_compile_time_eval():
+        key = np.asarray(jax.random.PRNGKey(0))
+    return np.broadcast_to(key, (batch, 2))
 
 
 def init_metrics(horizon: int | Array, dtype=jnp.float32) -> Metrics:
@@ -329,7 +339,7 @@ def simulate(
     if gains_batched and any(jnp.shape(g)[:1] != (batch,) for g in gains):
         raise ValueError(f"gains_batched: every gain needs a leading axis of the batch's {batch} worlds")
     if keys is None:
-        keys = jnp.broadcast_to(jax.random.PRNGKey(0), (batch, 2))
+        keys = default_keys(batch)
     gains = jax.tree.map(lambda g: jnp.asarray(g, worlds.start.dtype), gains)
     horizon = jnp.int32(cfg.num_steps)
     program = cfg if cfg.rollout.record else program_config(cfg)

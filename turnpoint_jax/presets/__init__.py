@@ -1,6 +1,6 @@
 """Named gains presets: the readings of Table 1 built in, and packaged JSON files with their provenance.
 
-The built-in presets (``paper``, ``paper-dm``, ``paper-cm``; ``turnpoint_jax.gains_io.PRESETS``) are
+The built-in presets (``paper``, ``paper-dm``, ``paper-cm``; ``turnpoint_jax.gains_format.PRESETS``) are
 Table 1 of the paper under three unit readings (docs/method-notes.md, table row 5). Any other preset is a
 file ``NAME.json`` in this folder (``default``, once this project's tuner has produced it), one JSON
 object::
@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from turnpoint_jax.files import atomic_write_text, read_json_file
-from turnpoint_jax.gains_io import (
+from turnpoint_jax.gains_format import (
     PRESET_DESCRIPTIONS,
     PRESETS,
     ROBOT_KEY,
