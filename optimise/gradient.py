@@ -1,8 +1,8 @@
 """The gradient tuner: Adam (optax) on a gradient estimate of the surrogate (``--method grad``).
 
 The pathwise estimate is each world's autodiff gradient through the rollout, damped in the backward pass
-and cut per world (``optimise.batches``); the zeroth-order and blended estimates are
-``optimise.estimators``'.
+and cut per world (``optimise.batches``); the zeroth-order and blended estimates come from
+``optimise.estimators``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from optimise.methods import Method, RunSettings, StepInfo
 
 
 class GradientDescent(Method):
-    """Adam (optax) on the pathwise gradient of the surrogate, per-world clipping, optional smoothing."""
+    """Adam (optax) on ``hyper.estimator``'s estimate of the surrogate's gradient: the pathwise one (per-world
+    clipping, optional smoothing) or a zeroth-order or blended one."""
 
     def __init__(self, settings: RunSettings):
         super().__init__(settings)

@@ -17,7 +17,9 @@ command line and the environment (``env.Env``) look a planner up here by the nam
 Adding a planner: write its parameter type, ``init`` and ``act``, build a ``Planner`` and ``register`` it
 (``tests/test_planner_protocol.py`` does it in a few lines); ``SimConfig.create(planner=NAME)`` then runs
 it everywhere. The built-in planners (``turnpoint_jax.tps`` and the three of ``turnpoint_jax.baselines``)
-register themselves when ``turnpoint_jax`` is imported.
+register themselves when ``turnpoint_jax`` is imported. A planner reads no horizon from ``cfg``: the
+programs of rollouts without records are compiled for ``rollout.program_config(cfg)``, whose horizon is
+one step, and the rollout's own horizon is in the state.
 """
 
 from __future__ import annotations
