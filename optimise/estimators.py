@@ -41,6 +41,7 @@ from typing import NamedTuple
 
 import jax
 import numpy as np
+from scipy.stats import rankdata
 
 from optimise.batches import clip_worlds, row_losses, world_gradients
 
@@ -61,16 +62,8 @@ def signed_ranks(diff: np.ndarray) -> np.ndarray:
     swapped give the same direction); the rank order of |diff| keeps the largest changes the heaviest.
     """
     diff = np.asarray(diff, np.float64)
-    flat = np.abs(diff).ravel()
-    order = np.argsort(flat, kind="stable")
-    ranks = np.empty(flat.size, np.float64)
-    ranks[order] = np.arange(1, flat.size + 1, dtype=np.float64)
-    # Mean rank over ties.
-    values, inverse = np.unique(flat, return_inverse=True)
-    sums = np.bincount(inverse, weights=ranks, minlength=values.size)
-    counts = np.bincount(inverse, minlength=values.size)
-    ranks = (sums / counts)[inverse]
-    return (np.sign(diff).ravel() * ranks / flat.size).reshape(diff.shape)
+    ranks = rankdata(np.abs(diff), method="average").reshape(diff.shape)  # ties share their mean rank
+    return np.sign(diff) * ranks / diff.size
 
 
 class Estimate(NamedTuple):
