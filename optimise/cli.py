@@ -49,6 +49,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _line_search(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer from 0 to 16, got {text!r}") from None
+    if not 0 <= value <= 16:
+        raise argparse.ArgumentTypeError(f"expected an integer from 0 to 16, got {text!r}")
+    return value
+
+
 def _clip(text: str) -> float:
     try:
         value = float(text)
@@ -174,6 +184,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default=_DEFAULTS.zo_shaping,
         help="grad, zeroth and blend: the antithetic differences as they are (none) or as signed ranks "
         f"of their sizes, so that no single world's flip outweighs the rest ({_DEFAULTS.zo_shaping})",
+    )
+    p.add_argument(
+        "--line-search",
+        type=_line_search,
+        default=_DEFAULTS.line_search,
+        metavar="N",
+        help="grad: try N lengths of each step along Adam's update (and standing still) on the step's "
+        "minibatch and take the best; the lengths follow the last choice (optimise/gradient.py) "
+        f"(default: {_DEFAULTS.line_search}, off)",
     )
     p.add_argument(
         "--noise-samples",
@@ -347,6 +366,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         zo_samples=args.zo_samples,
         zo_sigma=args.zo_sigma,
         zo_shaping=args.zo_shaping,
+        line_search=args.line_search,
     )
     settings = RunSettings(
         method=args.method,

@@ -3,6 +3,17 @@
 The pathwise estimate is each world's autodiff gradient through the rollout, damped in the backward pass
 and cut per world (``optimise.batches``); the zeroth-order and blended estimates come from
 ``optimise.estimators``.
+
+**Line search** (``--line-search N``, off by default). On a fast robot the minibatch objective has no
+slope at the scale of one Adam step (``optimise/README.md``, "Gradient estimators on a fast robot"): a
+step of 0.05 raw units changes nothing or flips a world. With N > 0 the step's length is chosen rather
+than fixed: Adam's update u (the estimate's direction, scaled per coordinate) is tried at N lengths
+s * 2^(j - N // 2), j = 0..N-1, and at length 0 (the current gains), all on the step's own minibatch in
+one batch of (N + 1) x B rollouts (``batches.population_losses``); the gains move by the best of them.
+The centre s follows the chosen length (``next_scale``), so the search widens while longer steps win and
+narrows when none beats standing still. On its own minibatch a step then never raises the objective,
+whichever estimate gave the direction. Adam's rate has no warm-up here (the search sets the length from
+the first step) and still halves every ``half_life`` steps, which the search can make up for.
 """
 
 from __future__ import annotations
@@ -12,14 +23,39 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from optimise.batches import aggregate, world_gradients
+from optimise.batches import aggregate, population_losses, world_gradients
 from optimise.estimators import estimate
 from optimise.methods import Method, RunSettings, StepInfo
+
+#: The line search's centre length stays within these bounds (times Adam's step).
+SCALE_BOUNDS = (1.0 / 64.0, 64.0)
+
+
+def line_search_lengths(scale: float, n: int) -> np.ndarray:
+    """(n + 1,) the lengths tried: 0 (stand still), then ``scale`` * 2^(j - n // 2) for j = 0..n-1."""
+    return np.concatenate([[0.0], scale * 2.0 ** (np.arange(n) - n // 2)])
+
+
+def pick_length(losses: np.ndarray, lengths: np.ndarray) -> int:
+    """Index of the lowest loss; among equal losses the shortest length (0 first): a step that changes
+    nothing on the minibatch is not taken."""
+    losses = np.asarray(losses, np.float64)
+    finite = np.where(np.isfinite(losses), losses, np.inf)
+    best = finite.min()
+    return int(np.flatnonzero(finite == best)[0]) if np.isfinite(best) else 0
+
+
+def next_scale(lengths: np.ndarray, index: int) -> float:
+    """The next search's centre: the chosen length, or, where standing still won, half the shortest
+    length tried; kept within ``SCALE_BOUNDS``."""
+    chosen = lengths[index] if index > 0 else 0.5 * lengths[1]
+    return float(np.clip(chosen, *SCALE_BOUNDS))
 
 
 class GradientDescent(Method):
     """Adam (optax) on ``hyper.estimator``'s estimate of the surrogate's gradient: the pathwise one (per-world
-    clipping, optional smoothing) or a zeroth-order or blended one."""
+    clipping, optional smoothing) or a zeroth-order or blended one; with ``hyper.line_search`` > 0 the
+    length of each step is searched on the step's minibatch (module docstring)."""
 
     def __init__(self, settings: RunSettings):
         super().__init__(settings)
@@ -27,24 +63,34 @@ class GradientDescent(Method):
         schedule = optax.warmup_exponential_decay_schedule(
             init_value=0.0,
             peak_value=h.lr,
-            warmup_steps=h.warmup,
+            warmup_steps=0 if h.line_search else h.warmup,  # the search sets the length from the start
             transition_steps=h.half_life,
             decay_rate=0.5,
         )
         self.opt = optax.chain(optax.clip_by_global_norm(h.global_clip), optax.adam(schedule))
-        self._update = jax.jit(self._apply)
+        self._update = jax.jit(self._updates)
 
-    def _apply(self, raw, opt_state, grad):
-        updates, opt_state = self.opt.update(grad, opt_state, raw)
-        return optax.apply_updates(raw, updates), opt_state
+    def _updates(self, raw, opt_state, grad):
+        return self.opt.update(grad, opt_state, raw)
 
     def init(self, raw0):
         raw = jnp.asarray(raw0, jnp.float32)
-        return {"raw": raw, "opt": self.opt.init(raw)}
+        state = {"raw": raw, "opt": self.opt.init(raw)}
+        if self.s.hyper.line_search > 0:
+            state["scale"] = jnp.asarray(1.0, jnp.float32)
+        return state
 
     def step(self, state, index, key, worlds):
         if self.s.hyper.estimator != "pathwise":
-            return self._estimated_step(state, key, worlds)
+            grad, loss, rollouts = self._estimated(state, key, worlds)
+        else:
+            grad, loss, rollouts = self._pathwise(state, key, worlds)
+        updates, opt = self._update(state["raw"], state["opt"], jnp.asarray(grad, jnp.float32))
+        if self.s.hyper.line_search == 0:
+            return {"raw": optax.apply_updates(state["raw"], updates), "opt": opt}, StepInfo(loss, rollouts)
+        return self._searched(state, opt, updates, worlds, rollouts)
+
+    def _pathwise(self, state, key, worlds):
         b = worlds.start.shape[0]
         raw_b = jnp.broadcast_to(state["raw"], (b, state["raw"].shape[0]))
         if self.s.hyper.smooth > 0.0:
@@ -53,11 +99,10 @@ class GradientDescent(Method):
         damping = jnp.asarray([self.s.hyper.decay, self.s.hyper.state_clip], jnp.float32)
         losses, grads = world_gradients(raw_b, worlds, self.s.start, damping, **self.static)
         grad, _ = aggregate(grads, self.s.hyper.world_clip)
-        raw, opt = self._update(state["raw"], state["opt"], jnp.asarray(grad, jnp.float32))
-        return {"raw": raw, "opt": opt}, StepInfo(float(np.mean(np.asarray(losses))), b)
+        return grad, float(np.mean(np.asarray(losses))), b
 
-    def _estimated_step(self, state, key, worlds):
-        """A step on the zeroth-order or blended estimate (``optimise.estimators``)."""
+    def _estimated(self, state, key, worlds):
+        """The zeroth-order or blended estimate (``optimise.estimators``)."""
         h = self.s.hyper
         est = estimate(
             h.estimator,
@@ -72,8 +117,22 @@ class GradientDescent(Method):
             shaping=h.zo_shaping,
             **self.static,
         )
-        raw, opt = self._update(state["raw"], state["opt"], jnp.asarray(est.grad, jnp.float32))
-        return {"raw": raw, "opt": opt}, StepInfo(float(np.mean(est.losses)), est.rollouts)
+        return est.grad, float(np.mean(est.losses)), est.rollouts
+
+    def _searched(self, state, opt, updates, worlds, rollouts):
+        """The step along Adam's update at the best of the line search's lengths (module docstring)."""
+        lengths = line_search_lengths(float(state["scale"]), self.s.hyper.line_search)
+        raw, u = np.asarray(state["raw"], np.float32), np.asarray(updates, np.float32)
+        candidates = raw[None, :] + lengths[:, None].astype(np.float32) * u[None, :]
+        losses = np.asarray(population_losses(candidates, worlds, self.s.start, **self.static))
+        index = pick_length(losses, lengths)
+        state = {
+            "raw": jnp.asarray(candidates[index]),
+            "opt": opt,
+            "scale": jnp.asarray(next_scale(lengths, index), jnp.float32),
+        }
+        b = int(worlds.start.shape[0])
+        return state, StepInfo(float(losses[index]), rollouts + len(lengths) * b)
 
     def params(self, state):
         return np.asarray(state["raw"])

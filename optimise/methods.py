@@ -36,6 +36,7 @@ class Hyper:
     zo_samples: int = 4  # grad, zeroth and blend: antithetic pairs per world
     zo_sigma: float = 0.1  # [raw units] grad, zeroth and blend: the zeroth-order estimate's smoothing
     zo_shaping: str = "none"  # grad, zeroth and blend: weights of the differences (estimators.SHAPINGS)
+    line_search: int = 0  # grad: step lengths tried along Adam's update on each minibatch (0: off)
     population: int = 8  # cmaes / random: candidates per step
     sigma: float = 0.3  # [raw units] cmaes initial step size
     random_range: float = 4.0  # random: candidates uniform in [-range, range] raw units

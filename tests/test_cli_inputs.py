@@ -116,6 +116,10 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
             ],
             "argument --population: expected a positive integer up to 10,000",
         ),
+        (
+            ["tune", "--train", "random:2", "--val", "random:1", "--steps", "1", "--line-search", "17"],
+            "argument --line-search: expected an integer from 0 to 16, got '17'",
+        ),
         (["run", ""], "'': (argument): an empty world argument"),
         (["eval", " "], "' ': (argument): an empty world argument"),
         (
@@ -138,6 +142,7 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
         "bench-worlds",
         "demo-worlds",
         "tune-population",
+        "tune-line-search",
         "run-empty",
         "eval-blank",
         "field-twice",

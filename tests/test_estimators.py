@@ -1,5 +1,6 @@
 """The tuner's gradient estimators: the blend's weights by hand, and the zeroth-order and blended
-estimates against the exact gradient where the surrogate is smooth (no discrete switch happens)."""
+estimates against the exact gradient where the surrogate is smooth (no discrete switch happens); the
+gradient tuner's line search by hand and on one step of real rollouts."""
 
 from __future__ import annotations
 
@@ -7,7 +8,10 @@ import jax
 import numpy as np
 import pytest
 
+from optimise.batches import population_losses
 from optimise.estimators import blend_weight, directional_check, estimate, mean_and_variance, signed_ranks
+from optimise.gradient import SCALE_BOUNDS, GradientDescent, line_search_lengths, next_scale, pick_length
+from optimise.methods import Hyper, RunSettings
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
 from turnpoint_jax.types import Gains, SimConfig
@@ -167,3 +171,80 @@ def test_the_pathwise_estimate_is_the_slope_of_the_mean_surrogate(smooth):
         scfg=s["scfg"],
     )
     assert check["central_differences"]["0.003"] == pytest.approx(check["norm"], rel=0.15)
+
+
+# ---------------------------------------------------------------------------------------------
+# The gradient tuner's line search (optimise/gradient.py).
+
+
+def test_the_lengths_tried_by_hand():
+    np.testing.assert_array_equal(line_search_lengths(1.0, 5), [0.0, 0.25, 0.5, 1.0, 2.0, 4.0])
+    np.testing.assert_array_equal(line_search_lengths(2.0, 4), [0.0, 0.5, 1.0, 2.0, 4.0])
+    np.testing.assert_array_equal(line_search_lengths(0.5, 1), [0.0, 0.5])
+
+
+@pytest.mark.parametrize(
+    ("losses", "index"),
+    [
+        ([3.0, 2.0, 1.0, 4.0], 2),  # the lowest
+        ([3.0, 2.0, 2.0, 4.0], 1),  # a tie goes to the shorter step
+        ([2.0, 2.0, 2.0], 0),  # nothing changes: stand still
+        ([3.0, np.nan, 1.0], 2),  # a failed rollout's nan is never taken
+        ([np.nan, np.nan], 0),  # nothing finite: stand still
+        ([5.0, np.inf, 6.0], 0),
+    ],
+)
+def test_pick_length_by_hand(losses, index):
+    assert pick_length(np.asarray(losses), np.arange(len(losses), dtype=float)) == index
+
+
+def test_the_next_centre_follows_the_choice_and_stays_in_bounds():
+    lengths = line_search_lengths(1.0, 5)  # 0, 0.25, 0.5, 1, 2, 4
+    assert next_scale(lengths, 5) == 4.0  # the longest won: look longer
+    assert next_scale(lengths, 2) == 0.5
+    assert next_scale(lengths, 0) == 0.125  # standing still won: half the shortest tried
+    lo, hi = SCALE_BOUNDS
+    assert next_scale(line_search_lengths(hi, 5), 5) == hi
+    assert next_scale(line_search_lengths(lo, 5), 0) == lo
+
+
+def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_minibatch_loss(smooth):
+    s = smooth
+    settings = RunSettings(
+        method="grad",
+        train=("smooth",),
+        val=("smooth",),
+        batch=2,
+        seed=0,
+        gains_name="paper-dm",
+        start=s["base"],
+        space=s["space"],
+        cfg=s["cfg"],
+        scfg=s["scfg"],
+        hyper=Hyper(line_search=5),
+    )
+    method = GradientDescent(settings)
+    raw0 = np.asarray(s["raw"], np.float32)
+    # The smooth scene bends within about 0.01 raw units (the zeroth-order tests above), less than one
+    # Adam step of 0.05: the search starts from lengths of 1/256 to 1/16 of it.
+    state = {**method.init(raw0), "scale": np.float32(1.0 / 64.0)}
+    grad, _, _ = method._pathwise(state, jax.random.PRNGKey(0), s["worlds"])  # the direction's source
+    new, info = method.step(state, 0, jax.random.PRNGKey(0), s["worlds"])
+    raw1 = method.params(new)
+    before, after = np.asarray(
+        population_losses(np.stack([raw0, raw1]), s["worlds"], s["base"], **method.static)
+    )
+    assert info.loss == pytest.approx(after, rel=1e-6)  # the step reports the loss where it went
+    assert info.rollouts == 2 + 6 * 2  # the pathwise estimate's 2 worlds, then 6 lengths x 2 worlds
+    # Adam's first update, by hand: the gradient cut to global norm 10, then -lr * g / (|g| + 1e-8).
+    g = np.asarray(grad, np.float64)
+    g = g * min(1.0, method.s.hyper.global_clip / np.linalg.norm(g))
+    u = -method.s.hyper.lr * g / (np.abs(g) + 1e-8)
+    lengths = line_search_lengths(1.0 / 64.0, 5)
+    taken = float((raw1 - raw0) @ u / (u @ u))
+    index = int(np.argmin(np.abs(lengths - taken)))
+    assert abs(lengths[index] - taken) < 1e-3 * max(taken, lengths[1])
+    assert lengths[index] > 0.0  # a short enough step against a smooth surrogate's gradient lowers it
+    assert after < before
+    np.testing.assert_allclose(raw1 - raw0, lengths[index] * u, atol=1e-5)
+    assert float(new["scale"]) == next_scale(lengths, index)
