@@ -111,6 +111,15 @@ def population_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, me
     return _population_means(rows, tiled, replicate(base, mesh), p=p, b=b, space=space, cfg=cfg, scfg=scfg)
 
 
+def candidate_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, mesh=None) -> np.ndarray:
+    """(P, B) surrogate of each of P candidates on each of the B worlds (one batch of P x B rollouts,
+    data-parallel): ``population_losses`` before its mean over the worlds."""
+    p, b = int(np.shape(raw_p)[0]), int(worlds.start.shape[0])
+    rows = np.repeat(np.asarray(raw_p, np.float32), b, axis=0)
+    tiled = jax.tree.map(lambda x: np.tile(np.asarray(x), (p,) + (1,) * (np.ndim(x) - 1)), worlds)
+    return row_losses(rows, tiled, base, space=space, cfg=cfg, scfg=scfg, mesh=mesh).reshape(p, b)
+
+
 @functools.partial(jax.jit, static_argnames=("space", "cfg", "scfg"))
 def _row_losses(raw_rows, worlds: World, base: Gains, *, space, cfg, scfg):
     return surrogate_terms(worlds, _batched_gains(raw_rows, base, space), cfg, scfg, gains_batched=True).total

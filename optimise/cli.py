@@ -195,6 +195,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         f"(default: {_DEFAULTS.line_search}, off)",
     )
     p.add_argument(
+        "--ls-margin",
+        type=_non_negative_float,
+        default=_DEFAULTS.ls_margin,
+        metavar="Z",
+        help="grad, line search: take a length only where it beats standing still by Z standard errors "
+        f"of the paired change over the minibatch's worlds ({_DEFAULTS.ls_margin:g}; 0: any decrease)",
+    )
+    p.add_argument(
         "--noise-samples",
         type=positive_int_up_to(MAX_POPULATION),
         default=1,
@@ -367,6 +375,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         zo_sigma=args.zo_sigma,
         zo_shaping=args.zo_shaping,
         line_search=args.line_search,
+        ls_margin=args.ls_margin,
     )
     settings = RunSettings(
         method=args.method,

@@ -9,7 +9,9 @@ slope at the scale of one Adam step (``optimise/README.md``, "Gradient estimator
 step of 0.05 raw units changes nothing or flips a world. With N > 0 the step's length is chosen rather
 than fixed: Adam's update u (the estimate's direction, scaled per coordinate) is tried at N lengths
 s * 2^(j - N // 2), j = 0..N-1, and at length 0 (the current gains), all on the step's own minibatch in
-one batch of (N + 1) x B rollouts (``batches.population_losses``); the gains move by the best of them.
+one batch of (N + 1) x B rollouts (``batches.candidate_losses``); the gains move by the best of them
+that beats standing still by more than ``--ls-margin`` standard errors of the paired change
+(``pick_length``), so that a minibatch's noise alone is not taken for progress.
 The centre s follows the chosen length (``next_scale``), so the search widens while longer steps win and
 narrows when none beats standing still. On its own minibatch a step then never raises the objective,
 whichever estimate gave the direction. Adam's rate has no warm-up here (the search sets the length from
@@ -23,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from optimise.batches import aggregate, population_losses, world_gradients
+from optimise.batches import aggregate, candidate_losses, world_gradients
 from optimise.estimators import estimate
 from optimise.methods import Method, RunSettings, StepInfo
 
@@ -36,13 +38,29 @@ def line_search_lengths(scale: float, n: int) -> np.ndarray:
     return np.concatenate([[0.0], scale * 2.0 ** (np.arange(n) - n // 2)])
 
 
-def pick_length(losses: np.ndarray, lengths: np.ndarray) -> int:
-    """Index of the lowest loss; among equal losses the shortest length (0 first): a step that changes
-    nothing on the minibatch is not taken."""
+def pick_length(losses: np.ndarray, margin: float) -> int:
+    """The length to take, from the losses (L, B) of each length tried (row 0: standing still) on each
+    world of the minibatch.
+
+    A length j > 0 qualifies where its mean change over standing still, paired world by world, is below
+    zero by at least ``margin`` standard errors of that mean: mean_i d_ij + margin * se_j < 0, with
+    d_ij = losses[j, i] - losses[0, i]. Of those, the one with the lowest mean is taken (ties: the
+    shorter); none, or a non-finite loss anywhere on a length, leaves that length out; with none left
+    the gains stand still (index 0). ``margin`` 0 takes any length that lowers the minibatch's mean.
+    """
     losses = np.asarray(losses, np.float64)
-    finite = np.where(np.isfinite(losses), losses, np.inf)
-    best = finite.min()
-    return int(np.flatnonzero(finite == best)[0]) if np.isfinite(best) else 0
+    n, b = losses.shape
+    with np.errstate(invalid="ignore"):  # inf - inf: that length is left out below
+        d = losses[1:] - losses[0]
+    finite = np.all(np.isfinite(d), axis=1)
+    d = np.where(finite[:, None], d, 0.0)
+    mean = d.mean(axis=1)
+    se = d.std(axis=1, ddof=1) / np.sqrt(b) if b > 1 else np.zeros(n - 1)
+    ok = finite & (mean + margin * se < 0.0)
+    if not ok.any():
+        return 0
+    score = np.where(ok, mean, np.inf)
+    return 1 + int(np.flatnonzero(score == score.min())[0])
 
 
 def next_scale(lengths: np.ndarray, index: int) -> float:
@@ -124,15 +142,15 @@ class GradientDescent(Method):
         lengths = line_search_lengths(float(state["scale"]), self.s.hyper.line_search)
         raw, u = np.asarray(state["raw"], np.float32), np.asarray(updates, np.float32)
         candidates = raw[None, :] + lengths[:, None].astype(np.float32) * u[None, :]
-        losses = np.asarray(population_losses(candidates, worlds, self.s.start, **self.static))
-        index = pick_length(losses, lengths)
+        losses = candidate_losses(candidates, worlds, self.s.start, **self.static)  # (L, B)
+        index = pick_length(losses, self.s.hyper.ls_margin)
         state = {
             "raw": jnp.asarray(candidates[index]),
             "opt": opt,
             "scale": jnp.asarray(next_scale(lengths, index), jnp.float32),
         }
         b = int(worlds.start.shape[0])
-        return state, StepInfo(float(losses[index]), rollouts + len(lengths) * b)
+        return state, StepInfo(float(losses[index].mean()), rollouts + len(lengths) * b)
 
     def params(self, state):
         return np.asarray(state["raw"])

@@ -184,18 +184,24 @@ def test_the_lengths_tried_by_hand():
 
 
 @pytest.mark.parametrize(
-    ("losses", "index"),
+    ("losses", "margin", "index"),
     [
-        ([3.0, 2.0, 1.0, 4.0], 2),  # the lowest
-        ([3.0, 2.0, 2.0, 4.0], 1),  # a tie goes to the shorter step
-        ([2.0, 2.0, 2.0], 0),  # nothing changes: stand still
-        ([3.0, np.nan, 1.0], 2),  # a failed rollout's nan is never taken
-        ([np.nan, np.nan], 0),  # nothing finite: stand still
-        ([5.0, np.inf, 6.0], 0),
+        ([[3, 3], [2, 2], [1, 1], [4, 4]], 0.0, 2),  # the lowest
+        ([[3, 3], [2, 2], [2, 2], [4, 4]], 0.0, 1),  # a tie goes to the shorter step
+        ([[2, 2], [2, 2], [2, 2]], 0.0, 0),  # nothing changes: stand still
+        ([[3, 3], [1, np.nan], [2, 2]], 0.0, 2),  # a length with a failed rollout is never taken
+        ([[np.nan, 3], [np.nan, 2]], 0.0, 0),  # standing still failed: no change is measurable
+        ([[5, 5], [np.inf, 1], [6, 6]], 0.0, 0),
+        # Standing still at 10 on four worlds; length 1 lowers each by 1 (no spread); length 2 changes them
+        # by -8, 4, -8, -1: mean -3.25, standard deviation 5.85, standard error 2.93.
+        ([[10, 10, 10, 10], [9, 9, 9, 9], [2, 14, 2, 9]], 0.0, 2),
+        ([[10, 10, 10, 10], [9, 9, 9, 9], [2, 14, 2, 9]], 1.0, 2),  # -3.25 + 2.93 < 0
+        ([[10, 10, 10, 10], [9, 9, 9, 9], [2, 14, 2, 9]], 2.0, 1),  # -3.25 + 5.85 > 0: length 1's sure -1
+        ([[10, 10, 10, 10], [2, 14, 2, 9]], 2.0, 0),  # nothing beats noise: stand still
     ],
 )
-def test_pick_length_by_hand(losses, index):
-    assert pick_length(np.asarray(losses), np.arange(len(losses), dtype=float)) == index
+def test_pick_length_by_hand(losses, margin, index):
+    assert pick_length(np.asarray(losses, np.float64), margin) == index
 
 
 def test_the_next_centre_follows_the_choice_and_stays_in_bounds():
