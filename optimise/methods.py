@@ -37,7 +37,7 @@ class Hyper:
     zo_sigma: float = 0.1  # [raw units] grad, zeroth and blend: the zeroth-order estimate's smoothing
     zo_shaping: str = "none"  # grad, zeroth and blend: weights of the differences (estimators.SHAPINGS)
     line_search: int = 0  # grad: step lengths tried along Adam's update on each minibatch (0: off)
-    ls_margin: float = 1.0  # grad, line search: a length is taken if it beats standing still by this many
+    ls_margin: float = 0.0  # grad, line search: a length is taken if it beats standing still by this many
     #   standard errors of the paired change over the minibatch's worlds (optimise.gradient.pick_length)
     population: int = 8  # cmaes / random: candidates per step
     sigma: float = 0.3  # [raw units] cmaes initial step size

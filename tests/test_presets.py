@@ -99,7 +99,12 @@ def test_builtin_presets_are_table_1_under_each_reading(name):
 def test_default_gains_name_a_preset_that_loads():
     assert DEFAULT_GAINS in preset_names()
     assert find_preset(DEFAULT_GAINS) is not None
-    assert gains_to_dict(load_gains(DEFAULT_GAINS)) == gains_to_dict(get_preset(DEFAULT_GAINS).gains)
+    # Against the packaged file read as plain JSON: the values load unchanged (float32 round trip).
+    on_disk = json.loads((PACKAGED_FOLDER / f"{DEFAULT_GAINS}.json").read_text(encoding="utf-8"))["gains"]
+    loaded = gains_to_dict(load_gains(DEFAULT_GAINS))
+    for name, value in on_disk.items():
+        if name != "robot":
+            assert loaded[name] == pytest.approx(value, rel=1e-6), name
 
 
 def test_folder_comes_from_the_argument_then_the_environment(tmp_path, monkeypatch):

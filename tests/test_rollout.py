@@ -61,8 +61,8 @@ def test_shipped_paper_worlds_reached_without_collision():
     for i, spec in enumerate(specs):
         assert bool(res.reached[i]), spec.name
         assert not bool(res.collided[i]) and float(res.min_clearance[i]) > 0.0, spec.name
-        # The method's claim: near top speed on the way (the paper measured about 0.95 Vmax).
-        assert float(res.mean_speed[i]) > 0.85 * float(GAINS.Vmax), spec.name
+        # The method's claim: near top speed on the way (the paper and the README: about 0.95 Vmax).
+        assert float(res.mean_speed[i]) > 0.93 * float(GAINS.Vmax), spec.name
 
 
 def test_a_worlds_result_does_not_depend_on_its_batch():
