@@ -203,6 +203,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         f"of the paired change over the minibatch's worlds ({_DEFAULTS.ls_margin:g}; 0: any decrease)",
     )
     p.add_argument(
+        "--ls-split",
+        action="store_true",
+        help="grad, line search: estimate the direction on the first half of each minibatch and choose "
+        "the length on the other half (--batch counts both)",
+    )
+    p.add_argument(
         "--noise-samples",
         type=positive_int_up_to(MAX_POPULATION),
         default=1,
@@ -361,6 +367,8 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
             "with scanner.range_noise_m, command_noise_v_mps, command_noise_w_radps, pose_noise_m or "
             "pose_noise_rad)"
         )
+    if args.ls_split and (args.line_search == 0 or args.batch < 2):
+        raise _cli_error("--ls-split: needs --line-search N > 0 and --batch of at least 2 (a half for each)")
     if args.decay > 1.0:
         raise _cli_error(f"--decay: must be in (0, 1], got {args.decay:g}")
     hyper = Hyper(
@@ -376,6 +384,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         zo_shaping=args.zo_shaping,
         line_search=args.line_search,
         ls_margin=args.ls_margin,
+        ls_split=args.ls_split,
     )
     settings = RunSettings(
         method=args.method,

@@ -11,7 +11,9 @@ than fixed: Adam's update u (the estimate's direction, scaled per coordinate) is
 s * 2^(j - N // 2), j = 0..N-1, and at length 0 (the current gains), all on the step's own minibatch in
 one batch of (N + 1) x B rollouts (``batches.candidate_losses``); the gains move by the best of them
 that beats standing still by more than ``--ls-margin`` standard errors of the paired change
-(``pick_length``), so that a minibatch's noise alone is not taken for progress.
+(``pick_length``), so that a minibatch's noise alone is not taken for progress. With ``--ls-split`` the
+direction comes from the first half of the minibatch and the length is chosen on the other half, so
+that the length is not chosen on the worlds the direction was fitted to.
 The centre s follows the chosen length (``next_scale``), so the search widens while longer steps win and
 narrows when none beats standing still. On its own minibatch a step then never raises the objective,
 whichever estimate gave the direction. Adam's rate has no warm-up here (the search sets the length from
@@ -99,14 +101,21 @@ class GradientDescent(Method):
         return state
 
     def step(self, state, index, key, worlds):
-        if self.s.hyper.estimator != "pathwise":
+        h = self.s.hyper
+        search_worlds = worlds
+        if h.line_search > 0 and h.ls_split:  # the first half of the minibatch for the direction
+            half = int(worlds.start.shape[0]) // 2
+            worlds, search_worlds = (
+                jax.tree.map(lambda x, s=s: x[s], worlds) for s in (slice(half), slice(half, None))
+            )
+        if h.estimator != "pathwise":
             grad, loss, rollouts = self._estimated(state, key, worlds)
         else:
             grad, loss, rollouts = self._pathwise(state, key, worlds)
         updates, opt = self._update(state["raw"], state["opt"], jnp.asarray(grad, jnp.float32))
-        if self.s.hyper.line_search == 0:
+        if h.line_search == 0:
             return {"raw": optax.apply_updates(state["raw"], updates), "opt": opt}, StepInfo(loss, rollouts)
-        return self._searched(state, opt, updates, worlds, rollouts)
+        return self._searched(state, opt, updates, search_worlds, rollouts)
 
     def _pathwise(self, state, key, worlds):
         b = worlds.start.shape[0]

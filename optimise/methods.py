@@ -39,6 +39,9 @@ class Hyper:
     line_search: int = 0  # grad: step lengths tried along Adam's update on each minibatch (0: off)
     ls_margin: float = 0.0  # grad, line search: a length is taken if it beats standing still by this many
     #   standard errors of the paired change over the minibatch's worlds (optimise.gradient.pick_length)
+    ls_split: bool = (
+        False  # grad, line search: direction from the minibatch's first half, length from the rest
+    )
     population: int = 8  # cmaes / random: candidates per step
     sigma: float = 0.3  # [raw units] cmaes initial step size
     random_range: float = 4.0  # random: candidates uniform in [-range, range] raw units

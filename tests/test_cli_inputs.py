@@ -120,6 +120,10 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
             ["tune", "--train", "random:2", "--val", "random:1", "--steps", "1", "--line-search", "17"],
             "argument --line-search: expected an integer from 0 to 16, got '17'",
         ),
+        (
+            ["tune", "--train", "random:2", "--val", "random:1", "--steps", "1", "--ls-split", "--out", "o"],
+            "--ls-split: needs --line-search N > 0 and --batch of at least 2",
+        ),
         (["run", ""], "'': (argument): an empty world argument"),
         (["eval", " "], "' ': (argument): an empty world argument"),
         (
@@ -143,6 +147,7 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
         "demo-worlds",
         "tune-population",
         "tune-line-search",
+        "tune-ls-split",
         "run-empty",
         "eval-blank",
         "field-twice",

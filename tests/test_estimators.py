@@ -254,3 +254,38 @@ def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_min
     assert after < before
     np.testing.assert_allclose(raw1 - raw0, lengths[index] * u, atol=1e-5)
     assert float(new["scale"]) == next_scale(lengths, index)
+
+
+def test_a_split_step_takes_its_direction_from_one_half_and_its_length_from_the_other(smooth):
+    s = smooth
+    settings = RunSettings(
+        method="grad",
+        train=("smooth",),
+        val=("smooth",),
+        batch=2,
+        seed=0,
+        gains_name="paper-dm",
+        start=s["base"],
+        space=s["space"],
+        cfg=s["cfg"],
+        scfg=s["scfg"],
+        hyper=Hyper(line_search=5, ls_split=True),
+    )
+    method = GradientDescent(settings)
+    raw0 = np.asarray(s["raw"], np.float32)
+    state = {**method.init(raw0), "scale": np.float32(1.0 / 64.0)}  # lengths below the scene's kinks
+    new, info = method.step(state, 0, jax.random.PRNGKey(0), s["worlds"])
+    assert info.rollouts == 1 + 6 * 1  # world a's pathwise gradient, then 6 lengths on world b
+    # The same step by hand: world a's gradient, Adam's first update, each length's loss on world b.
+    first, second = (jax.tree.map(lambda x, i=i: x[i : i + 1], s["worlds"]) for i in (0, 1))
+    grad, _, _ = method._pathwise(state, jax.random.PRNGKey(0), first)
+    g = np.asarray(grad, np.float64)
+    g = g * min(1.0, method.s.hyper.global_clip / np.linalg.norm(g))
+    u = -method.s.hyper.lr * g / (np.abs(g) + 1e-8)
+    lengths = line_search_lengths(1.0 / 64.0, 5)
+    candidates = (raw0[None, :] + lengths[:, None] * u[None, :]).astype(np.float32)
+    on_b = np.asarray(population_losses(candidates, second, s["base"], **method.static), np.float64)
+    expected = int(np.argmin(np.where(on_b < on_b[0], on_b, np.inf))) if np.any(on_b < on_b[0]) else 0
+    np.testing.assert_allclose(method.params(new), candidates[expected], atol=1e-5)
+    assert info.loss == pytest.approx(on_b[expected], rel=1e-6)
+    assert info.loss <= on_b[0]  # never above standing still on world b

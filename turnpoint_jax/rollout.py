@@ -48,7 +48,10 @@ _SAME_POINT = 0.05  # [m] a turning point this close to the last one is the same
 
 #: Times ``simulate`` and ``advance`` were traced, per compiled configuration (``program_config``; for
 #: compile-once checks). Mutated only while tracing (never inside a traced computation): it counts
-#: compilations, as ``jax.jit``'s own cache would.
+#: compilations, as ``jax.jit``'s own cache would. It is global mutable state on purpose, and the only
+#: such state here: the number of programs ``jax.jit`` holds is not public API, the count is read by
+#: tests and benchmarks only, and nothing a rollout computes depends on it (a cleared or concurrent
+#: count changes no result).
 TRACE_COUNT: collections.Counter = collections.Counter()
 
 
