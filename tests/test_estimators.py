@@ -214,8 +214,8 @@ def test_the_next_centre_follows_the_choice_and_stays_in_bounds():
     assert next_scale(line_search_lengths(lo, 5), 0) == lo
 
 
-def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_minibatch_loss(smooth):
-    s = smooth
+def _line_search_tuner(smooth, **hyper):
+    """The gradient tuner (pathwise) on the smooth scene's two rooms, a minibatch of both."""
     settings = RunSettings(
         method="grad",
         train=("smooth",),
@@ -223,13 +223,18 @@ def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_min
         batch=2,
         seed=0,
         gains_name="paper-dm",
-        start=s["base"],
-        space=s["space"],
-        cfg=s["cfg"],
-        scfg=s["scfg"],
-        hyper=Hyper(line_search=5),
+        start=smooth["base"],
+        space=smooth["space"],
+        cfg=smooth["cfg"],
+        scfg=smooth["scfg"],
+        hyper=Hyper(**hyper),
     )
-    method = GradientDescent(settings)
+    return GradientDescent(settings)
+
+
+def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_minibatch_loss(smooth):
+    s = smooth
+    method = _line_search_tuner(s, line_search=5)
     raw0 = np.asarray(s["raw"], np.float32)
     # The smooth scene bends within about 0.01 raw units (the zeroth-order tests above), less than one
     # Adam step of 0.05: the search starts from lengths of 1/256 to 1/16 of it.
@@ -258,20 +263,7 @@ def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_min
 
 def test_a_split_step_takes_its_direction_from_one_half_and_its_length_from_the_other(smooth):
     s = smooth
-    settings = RunSettings(
-        method="grad",
-        train=("smooth",),
-        val=("smooth",),
-        batch=2,
-        seed=0,
-        gains_name="paper-dm",
-        start=s["base"],
-        space=s["space"],
-        cfg=s["cfg"],
-        scfg=s["scfg"],
-        hyper=Hyper(line_search=5, ls_split=True),
-    )
-    method = GradientDescent(settings)
+    method = _line_search_tuner(s, line_search=5, ls_split=True)
     raw0 = np.asarray(s["raw"], np.float32)
     state = {**method.init(raw0), "scale": np.float32(1.0 / 64.0)}  # lengths below the scene's kinks
     new, info = method.step(state, 0, jax.random.PRNGKey(0), s["worlds"])
