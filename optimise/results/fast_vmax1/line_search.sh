@@ -25,6 +25,10 @@ group 3 "$CMA --seed 2" "$ZLS --ls-margin 1 --seed 1" "$ZLS --ls-margin 1 --seed
 group 4 "$ZLS --zo-sigma 0.3 --ls-margin 1 --seed 1" "$ZLS --zo-sigma 0.3 --ls-margin 1 --seed 2" "--method grad --line-search 5 --ls-margin 1 --batch 8 --seed 1"
 Z16="--method grad --estimator zeroth --batch 16 --line-search 5"
 group 5 "$Z16 --seed 0" "$Z16 --seed 1" "$Z16 --ls-margin 1 --seed 1"
+Z="--method grad --estimator zeroth --batch 16"
+group 6 "$CMA --seed 1" "$Z --seed 1" "$Z --seed 2"  # the results: with a test-suite run beside
+ZS="$ZLS --ls-split --batch 16"
+group 7 "$ZS --seed 0" "$ZS --seed 1" "$ZS --seed 2"  # the results: with a test-suite run beside
 for g in ls1/run1/cmaes ls1/run2/grad ls1/run3/grad; do
   echo "== $g" >> test_line_search.log
   turnpoint eval $TEST --gains $g/gains.json --no-progress --csv test_$(echo $g | tr '/' '_').csv --force 2>&1 | tail -9 >> test_line_search.log
