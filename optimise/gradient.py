@@ -9,15 +9,18 @@ slope at the scale of one Adam step (``optimise/README.md``, "Gradient estimator
 step of 0.05 raw units changes nothing or flips a world. With N > 0 the step's length is chosen rather
 than fixed: Adam's update u (the estimate's direction, scaled per coordinate) is tried at N lengths
 s * 2^(j - N // 2), j = 0..N-1, and at length 0 (the current gains), all on the step's own minibatch in
-one batch of (N + 1) x B rollouts (``batches.candidate_losses``); the gains move by the best of them
-that beats standing still by more than ``--ls-margin`` standard errors of the paired change
-(``pick_length``), so that a minibatch's noise alone is not taken for progress. With ``--ls-split`` the
-direction comes from the first half of the minibatch and the length is chosen on the other half, so
-that the length is not chosen on the worlds the direction was fitted to.
-The centre s follows the chosen length (``next_scale``), so the search widens while longer steps win and
-narrows when none beats standing still. On its own minibatch a step then never raises the objective,
-whichever estimate gave the direction. Adam's rate has no warm-up here (the search sets the length from
-the first step) and still halves every ``half_life`` steps, which the search can make up for.
+one batch of (N + 1) x B rollouts (``batches.candidate_losses``), and the gains move by the best of them
+(``pick_length``). On its own minibatch a step then never raises the objective, whichever estimate gave
+the direction. The centre s follows the chosen length (``next_scale``), so the search widens while
+longer steps win and narrows when none beats standing still. Adam's rate has no warm-up here (the search
+sets the length from the first step) and still halves every ``half_life`` steps, which the search can
+make up for.
+
+Two variants: ``--ls-margin Z`` takes a length only where it beats standing still by Z standard errors
+of its change, paired world by world, so that a minibatch's noise alone is not taken for progress; with
+``--ls-split`` the direction comes from the first half of the minibatch and the length is chosen on the
+other half, so that the length is not chosen on the worlds the direction came from. Measured on the
+fast robot, neither helped (``optimise/results/README.md``, section 5).
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ import pytest
 
 import turnpoint_jax
 from turnpoint_jax import cli
+from turnpoint_jax.cli.common import DefaultGains, tuned_gains
 from turnpoint_jax.gains_io import (
     DEFAULT_GAINS,
     PRESETS,
@@ -246,8 +247,8 @@ def _robot_without_preset(**changes):
 def test_a_robot_without_a_tuned_preset_runs_the_default_gains_and_says_so(capsys):
     """A robot with no preset of its own: with no --gains it runs `default` (tuned for gimor) at its own
     Vmax, and stderr says so in one line (the gains are chosen before anything is simulated)."""
-    args = argparse.Namespace(gains=cli._DefaultGains(DEFAULT_GAINS))
-    gains = cli._tuned_gains(args, _robot_without_preset())
+    args = argparse.Namespace(gains=DefaultGains(DEFAULT_GAINS))
+    gains = tuned_gains(args, _robot_without_preset())
     assert gains_to_dict(gains) == gains_to_dict(load_gains(DEFAULT_GAINS))  # Vmax is set later (apply)
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [
@@ -264,9 +265,9 @@ def test_gains_whose_drc_radius_lies_inside_the_robot_say_so(capsys):
     def rd_lines():
         return [line for line in capsys.readouterr().err.splitlines() if "R_D" in line]
 
-    cli._tuned_gains(args, _robot_without_preset(radius_m=0.35))
+    tuned_gains(args, _robot_without_preset(radius_m=0.35))
     assert rd_lines() == []  # 0.4 = 0.35 + 0.05
-    cli._tuned_gains(args, _robot_without_preset(radius_m=0.6))
+    tuned_gains(args, _robot_without_preset(radius_m=0.6))
     assert rd_lines() == [
         "turnpoint: warning: gains default: R_D 0.4 m is less than robot my-robot's radius 0.6 m + 0.05 m, "
         "so its turning-point path runs the robot onto corners; set RD in a gains file or tune it "

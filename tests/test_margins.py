@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from turnpoint_jax import cli
+from turnpoint_jax.cli.common import sim_config
 from turnpoint_jax.control import control_law, error_dynamics, lyapunov, lyapunov_derivative
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.raycast import raycast
@@ -158,8 +159,8 @@ def test_parse_settings_rejects(text, message):
 def test_cli_settings_option(capsys):
     args = cli.build_parser().parse_args(["run", "w.json"])
     assert args.settings == "default"
-    assert cli._config(None, record=False, settings="paper") == SimConfig.paper_settings()
-    assert cli._config(5.0, record=True, settings="default") == SimConfig.create(record=True, max_time=5.0)
+    assert sim_config(None, record=False, settings="paper") == SimConfig.paper_settings()
+    assert sim_config(5.0, record=True, settings="default") == SimConfig.create(record=True, max_time=5.0)
     for command in ("run", "eval", "demo"):
         argv = [command, *(["w.json"] if command != "demo" else []), "--settings", "papr"]
         assert cli.main(argv) == 2

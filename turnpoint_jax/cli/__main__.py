@@ -1,0 +1,7 @@
+"""``python -m turnpoint_jax.cli``: the ``turnpoint`` command."""
+
+import sys
+
+from turnpoint_jax.cli.entry import main
+
+sys.exit(main())
