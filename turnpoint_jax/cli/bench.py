@@ -6,18 +6,9 @@ import argparse
 from typing import TextIO
 
 from turnpoint_jax import arguments
-from turnpoint_jax.cli.common import (
-    PROG,
-    CliError,
-    check_outputs,
-    progress,
-    robot_arg,
-    robot_option,
-)
+from turnpoint_jax.cli.common import PROG, CliError, check_outputs, progress, robot_arg, robot_option
 from turnpoint_jax.generators import MAX_COUNT
-from turnpoint_jax.results import (
-    write_report,
-)
+from turnpoint_jax.results import write_report
 from turnpoint_jax.sharding import MAX_CPU_DEVICES
 
 

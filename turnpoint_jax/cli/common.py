@@ -13,26 +13,13 @@ from pathlib import Path
 from turnpoint_jax import arguments
 from turnpoint_jax import planner as planners_registry
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, world_setting
-from turnpoint_jax.gains_io import (
-    DEFAULT_GAINS,
-    load_gains,
-    load_gains_robot,
-)
-from turnpoint_jax.presets import (
-    preset_names,
-)
-from turnpoint_jax.results import (
-    check_output_path,
-    robot_dict,
-)
+from turnpoint_jax.gains_io import DEFAULT_GAINS, load_gains, load_gains_robot
+from turnpoint_jax.presets import preset_names
+from turnpoint_jax.results import check_output_path, robot_dict
 from turnpoint_jax.robots import DEFAULT_ROBOT, RobotProfile, load_robot, robot_names
 from turnpoint_jax.turning_point import parse_settings
 from turnpoint_jax.types import Gains, SimConfig
-from turnpoint_jax.world import (
-    WorldError,
-    WorldSpec,
-    pack_worlds,
-)
+from turnpoint_jax.world import WorldError, WorldSpec, pack_worlds
 
 PROG = "turnpoint"
 

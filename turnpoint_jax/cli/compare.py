@@ -23,16 +23,10 @@ from turnpoint_jax.cli.common import (
     with_robot,
 )
 from turnpoint_jax.evaluate import world_setting
-from turnpoint_jax.results import (
-    worlds_csv,
-    write_report,
-    write_text_atomic,
-)
+from turnpoint_jax.results import worlds_csv, write_report, write_text_atomic
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.types import SimConfig
-from turnpoint_jax.world import (
-    WorldSpec,
-)
+from turnpoint_jax.world import WorldSpec
 
 
 def add_parser(sub) -> None:

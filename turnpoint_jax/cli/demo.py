@@ -19,13 +19,9 @@ from turnpoint_jax.cli.common import (
     sim_config,
     tuned_gains,
 )
-from turnpoint_jax.gains_io import (
-    DEFAULT_GAINS,
-)
+from turnpoint_jax.gains_io import DEFAULT_GAINS
 from turnpoint_jax.generators import MAX_COUNT
-from turnpoint_jax.presets import (
-    preset_names,
-)
+from turnpoint_jax.presets import preset_names
 from turnpoint_jax.types import SimConfig
 
 

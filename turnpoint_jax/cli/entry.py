@@ -6,21 +6,12 @@ import sys
 from collections.abc import Sequence
 
 from turnpoint_jax import compile_cache
-from turnpoint_jax.cli.common import (
-    PROG,
-    CliError,
-    UsageError,
-    warn,
-)
+from turnpoint_jax.cli.common import PROG, CliError, UsageError, warn
 from turnpoint_jax.cli.parser import build_parser
 from turnpoint_jax.files import InputError
-from turnpoint_jax.gains_io import (
-    GainsError,
-)
+from turnpoint_jax.gains_io import GainsError
 from turnpoint_jax.generators import SpecError
-from turnpoint_jax.world import (
-    WorldError,
-)
+from turnpoint_jax.world import WorldError
 
 
 def _error(message: str) -> int:

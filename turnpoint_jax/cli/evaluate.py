@@ -39,11 +39,7 @@ from turnpoint_jax.results import (
 )
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.types import Gains, SimConfig
-from turnpoint_jax.world import (
-    WorldError,
-    WorldSpec,
-    pack_worlds,
-)
+from turnpoint_jax.world import WorldError, WorldSpec, pack_worlds
 
 
 def add_parser(sub) -> None:

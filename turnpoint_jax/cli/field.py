@@ -16,17 +16,11 @@ from turnpoint_jax.cli.common import (
     with_robot,
 )
 from turnpoint_jax.evaluate import world_setting
-from turnpoint_jax.gains_io import (
-    DEFAULT_GAINS,
-)
-from turnpoint_jax.results import (
-    check_output_path,
-)
+from turnpoint_jax.gains_io import DEFAULT_GAINS
+from turnpoint_jax.results import check_output_path
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 from turnpoint_jax.types import SimConfig
-from turnpoint_jax.world import (
-    COORDINATE_LIMIT,
-)
+from turnpoint_jax.world import COORDINATE_LIMIT
 
 
 def add_parser(sub) -> None:

@@ -5,9 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TextIO
 
-from turnpoint_jax.cli.common import (
-    PROG,
-)
+from turnpoint_jax.cli.common import PROG
 from turnpoint_jax.gains_io import (
     DEFAULT_GAINS,
     UNITS,
@@ -16,13 +14,7 @@ from turnpoint_jax.gains_io import (
     load_gains,
     load_gains_robot,
 )
-from turnpoint_jax.presets import (
-    find_preset,
-    is_preset_file,
-    list_presets,
-    load_preset_file,
-    provenance_text,
-)
+from turnpoint_jax.presets import find_preset, is_preset_file, list_presets, load_preset_file, provenance_text
 
 
 def add_parser(sub) -> None:

@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 
 from turnpoint_jax.cli import bench, compare, demo, evaluate, field, gains, run
-from turnpoint_jax.cli.common import (
-    PROG,
-    Parser,
-)
+from turnpoint_jax.cli.common import PROG, Parser
 from turnpoint_jax.version import __version__
 
 

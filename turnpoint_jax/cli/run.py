@@ -23,12 +23,7 @@ from turnpoint_jax.cli.common import (
     with_robot,
 )
 from turnpoint_jax.evaluate import world_setting
-from turnpoint_jax.results import (
-    MODE_NAMES,
-    outcome,
-    run_report,
-    write_report,
-)
+from turnpoint_jax.results import MODE_NAMES, outcome, run_report, write_report
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 
 
