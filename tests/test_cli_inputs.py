@@ -61,10 +61,22 @@ def test_a_turning_point_beyond_the_coordinate_limit_is_refused(tmp_path, capsys
 
 
 @pytest.mark.skipif(not (DATA / "movingai").is_dir(), reason=f"no benchmark data at {DATA}")
-@pytest.mark.parametrize("opts", ["count=-1", "mpc=0", "count=0", "count=1,count=2"])
-def test_bad_movingai_options_are_one_line_errors(capsys, opts):
-    code, err = call(["eval", f"movingai:dao/arena.map:{opts}", "--data", str(DATA)], capsys)
+@pytest.mark.parametrize(
+    ("opts", "problem"),
+    [
+        ("count=-1", "count must be an int >= 0"),
+        ("mpc=0", "metres_per_cell must be a finite number > 0"),
+        ("count=0", "names no worlds"),
+        ("count=1,count=2", "count: given twice"),
+    ],
+)
+def test_bad_movingai_options_are_one_line_errors(capsys, opts, problem):
+    arg = f"movingai:dao/arena.map:{opts}"
+    code, err = call(["eval", arg, "--data", str(DATA)], capsys)
     assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"turnpoint: error: {arg}: ") and problem in err, (
+        err
+    )  # the argument, then the field
 
 
 def test_outputs_get_the_usual_file_mode(tmp_path, capsys):
