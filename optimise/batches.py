@@ -97,6 +97,15 @@ def _population_means(raw_rows, worlds: World, base: Gains, *, p, b, space, cfg,
     return terms.total[: p * b].reshape(p, b).mean(axis=1)
 
 
+def _candidate_rows(raw_p, worlds: World) -> tuple[np.ndarray, World]:
+    """Every one of P candidates on every one of B worlds, candidate-major: row c * B + i is candidate c
+    on world i (host numpy)."""
+    p, b = int(np.shape(raw_p)[0]), int(worlds.start.shape[0])
+    rows = np.repeat(np.asarray(raw_p), b, axis=0)
+    tiled = jax.tree.map(lambda x: np.tile(np.asarray(x), (p,) + (1,) * (np.ndim(x) - 1)), worlds)
+    return rows, tiled
+
+
 def population_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, mesh=None):
     """(P,) mean surrogate over the worlds of each of P candidates (one batch of P x B rollouts).
 
@@ -105,9 +114,7 @@ def population_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, me
     """
     mesh = world_mesh() if mesh is None else mesh
     p, b = int(raw_p.shape[0]), int(worlds.start.shape[0])
-    rows = np.repeat(np.asarray(raw_p), b, axis=0)
-    tiled = jax.tree.map(lambda x: np.tile(np.asarray(x), (p,) + (1,) * (np.ndim(x) - 1)), worlds)
-    (rows, tiled), _ = place((rows, tiled), mesh)
+    (rows, tiled), _ = place(_candidate_rows(raw_p, worlds), mesh)
     return _population_means(rows, tiled, replicate(base, mesh), p=p, b=b, space=space, cfg=cfg, scfg=scfg)
 
 
@@ -115,8 +122,7 @@ def candidate_losses(raw_p, worlds: World, base: Gains, *, space, cfg, scfg, mes
     """(P, B) surrogate of each of P candidates on each of the B worlds (one batch of P x B rollouts,
     data-parallel): ``population_losses`` before its mean over the worlds."""
     p, b = int(np.shape(raw_p)[0]), int(worlds.start.shape[0])
-    rows = np.repeat(np.asarray(raw_p, np.float32), b, axis=0)
-    tiled = jax.tree.map(lambda x: np.tile(np.asarray(x), (p,) + (1,) * (np.ndim(x) - 1)), worlds)
+    rows, tiled = _candidate_rows(raw_p, worlds)
     return row_losses(rows, tiled, base, space=space, cfg=cfg, scfg=scfg, mesh=mesh).reshape(p, b)
 
 

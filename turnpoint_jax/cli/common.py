@@ -310,14 +310,8 @@ def check_world_settings(suites, cfg: SimConfig, gains: Gains, skipped: list | N
     return kept
 
 
-def output_options(p: argparse.ArgumentParser) -> None:
-    """--gains, --settings, --json, --plot, --max-time, --force and --robot (run, eval and compare)."""
-    p.add_argument(
-        "--gains",
-        default=DefaultGains(DEFAULT_GAINS),
-        metavar="NAME|FILE",
-        help=f"preset ({', '.join(preset_names())}) or gains JSON file (default: {DEFAULT_GAINS})",
-    )
+def settings_option(p: argparse.ArgumentParser) -> None:
+    """--settings: the planner margins (run, eval, compare and demo)."""
     p.add_argument(
         "--settings",
         type=settings_arg,
@@ -326,13 +320,10 @@ def output_options(p: argparse.ArgumentParser) -> None:
         help="planner margins: 'default' (measured, docs/margins.md) or 'paper' (the method as printed); "
         "',FIELD=VALUE' overrides one margin (in its unit, or 'off')",
     )
-    p.add_argument("--json", metavar="OUT.json", help="write the results as JSON")
-    p.add_argument(
-        "--plot",
-        metavar="OUT.png",
-        help="draw it (run: the rollout; eval: a grid of sample worlds, failures first; compare: the "
-        "planners' paths on the first world); the format from the suffix (.png, .pdf, .svg)",
-    )
+
+
+def max_time_option(p: argparse.ArgumentParser) -> None:
+    """--max-time: the horizon of each rollout (run, eval, compare and demo)."""
     p.add_argument(
         "--max-time",
         type=arguments.max_time,
@@ -340,5 +331,24 @@ def output_options(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help=f"horizon of each rollout in seconds (default: {SimConfig().rollout.max_time:g})",
     )
+
+
+def output_options(p: argparse.ArgumentParser) -> None:
+    """--gains, --settings, --json, --plot, --max-time, --force and --robot (run, eval and compare)."""
+    p.add_argument(
+        "--gains",
+        default=DefaultGains(DEFAULT_GAINS),
+        metavar="NAME|FILE",
+        help=f"preset ({', '.join(preset_names())}) or gains JSON file (default: {DEFAULT_GAINS})",
+    )
+    settings_option(p)
+    p.add_argument("--json", metavar="OUT.json", help="write the results as JSON")
+    p.add_argument(
+        "--plot",
+        metavar="OUT.png",
+        help="draw it (run: the rollout; eval: a grid of sample worlds, failures first; compare: the "
+        "planners' paths on the first world); the format from the suffix (.png, .pdf, .svg)",
+    )
+    max_time_option(p)
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     robot_option(p)

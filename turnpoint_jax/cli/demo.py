@@ -12,17 +12,17 @@ from turnpoint_jax.cli.common import (
     CliError,
     DefaultGains,
     batch_options,
+    max_time_option,
     planner_list,
     robot_arg,
     robot_option,
-    settings_arg,
+    settings_option,
     sim_config,
     tuned_gains,
 )
 from turnpoint_jax.gains_io import DEFAULT_GAINS
 from turnpoint_jax.generators import MAX_COUNT
 from turnpoint_jax.presets import preset_names
-from turnpoint_jax.types import SimConfig
 
 
 def add_parser(sub) -> None:
@@ -65,20 +65,8 @@ def add_parser(sub) -> None:
         help=f"the turning-point method's gains: preset ({', '.join(preset_names())}) or gains JSON file "
         f"(default: {DEFAULT_GAINS})",
     )
-    p.add_argument(
-        "--settings",
-        type=settings_arg,
-        default="default",
-        metavar="paper|default",
-        help="planner margins: 'default' (docs/margins.md) or 'paper' (the method as printed)",
-    )
-    p.add_argument(
-        "--max-time",
-        type=arguments.max_time,
-        default=None,
-        metavar="S",
-        help=f"horizon of each rollout in seconds (default: {SimConfig().rollout.max_time:g})",
-    )
+    settings_option(p)
+    max_time_option(p)
     batch_options(p, progress_default="on")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF of the U-trap experiment")
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
