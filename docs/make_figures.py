@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 import turnpoint_jax as tp
-from turnpoint_jax import cli, plotting
+from turnpoint_jax import cli, lyapunov, plotting
 from turnpoint_jax.animation import compare_animation
 from turnpoint_jax.baselines import default_params
 from turnpoint_jax.compare import PAPER_TABLES
@@ -81,9 +81,21 @@ def planner_pictures() -> None:
     plotting.save_figure(plotting.paper_tables_figure(paper_only), IMG / "paper_tables.png")
 
 
+def lyapunov_picture() -> None:
+    """V and its changes by cause along paper_2a (docs/lyapunov.md's code)."""
+    gains = load_gains(DEFAULT_GAINS)
+    (spec,) = resolve_suite("builtin:paper/paper_2a").specs
+    cfg = tp.SimConfig.create(record=True, max_time=45.0)
+    _, records = tp.simulate(tp.pack_worlds([spec]), gains, cfg)
+    steps = lyapunov.analyse(unbatch(records, 0), gains, cfg)
+    fig = plotting.lyapunov_figure(steps, cfg.robot.dt, "paper_2a")
+    plotting.save_figure(fig, IMG / "lyapunov_paper_2a.png", dpi=80)
+
+
 def main() -> int:
     commands()
     planner_pictures()
+    lyapunov_picture()
     print(f"wrote the pictures in {IMG}")
     return 0
 

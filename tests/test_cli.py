@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import turnpoint_jax
@@ -204,9 +205,12 @@ def test_run_json_holds_the_summary_and_the_trajectory(run_output):
     assert 2.8 - 0.1 - 1e-3 <= s["path_length_m"] < 3.5  # reached within the 0.1 m goal radius
     assert report["config"]["max_time_s"] == 20.0
     assert report["gains"] == gains_to_dict(load_gains(DEFAULT_GAINS))
-    assert report["trajectory_columns"] == ["t_s", "x_m", "y_m", "theta_rad", "v_mps", "w_radps", "mode"]
+    columns = ["t_s", "x_m", "y_m", "theta_rad", "v_mps", "w_radps", "mode", "via_x_m", "via_y_m"]
+    columns += ["via_theta_rad", "v_nv_mps", "w_nv_radps", "v_law_mps", "w_law_radps", "v_cmd_mps"]
+    columns += ["w_cmd_radps", "lyapunov", "lyapunov_dv_motion", "lyapunov_dv_replan", "lyapunov_rise"]
+    assert report["trajectory_columns"] == columns
     rows = report["trajectory"]
-    assert all(len(r) == 7 for r in rows)
+    assert all(len(r) == len(columns) for r in rows)
     # Steps before the rollout ended: the last one ends at the time to goal.
     dt = report["config"]["dt_s"]
     assert len(rows) * dt == pytest.approx(s["time_to_goal_s"], abs=1e-3)
@@ -215,6 +219,41 @@ def test_run_json_holds_the_summary_and_the_trajectory(run_output):
     assert math.hypot(report["final_pose"][0] - 3.4, report["final_pose"][1] - 1.5) <= 0.1 + 1e-6
     assert sum(report["mode_steps"].values()) == len(rows)
     assert isinstance(report["turning_points"], list)
+
+
+def test_run_json_lyapunov_columns_and_counts(run_output):
+    # V is Eq. 6 of the pose and the via pose (recomputed here); the law's command is Eq. 4 of them with
+    # v_nv and w_nv; the changes of V add up from row to row; the printed counts are the rows' causes.
+    report = json.loads(run_output["json"].read_text())
+    col = {name: i for i, name in enumerate(report["trajectory_columns"])}
+    rows = report["trajectory"]
+    a = {
+        name: np.array([np.nan if r[i] is None else r[i] for r in rows], float)
+        for name, i in col.items()
+        if name != "lyapunov_rise"
+    }
+    g = report["gains"]
+    dx, dy = a["via_x_m"] - a["x_m"], a["via_y_m"] - a["y_m"]
+    c, s = np.cos(a["theta_rad"]), np.sin(a["theta_rad"])
+    e1, e2 = c * dx + s * dy, -s * dx + c * dy
+    e3 = np.angle(np.exp(1j * (a["via_theta_rad"] - a["theta_rad"])))
+    v_eq6 = 0.5 * (e1**2 + e2**2) + (1 - np.cos(e3)) / g["k2"]
+    np.testing.assert_allclose(a["lyapunov"], v_eq6, rtol=1e-3, atol=1e-5)
+    v_law = g["k1"] * e1 + a["v_nv_mps"] * np.cos(e3)
+    heading = g["k3"] * np.exp(np.abs(e3)) + g["k4"]
+    w_law = a["w_nv_radps"] + g["k2"] * a["v_nv_mps"] * e2 + a["v_nv_mps"] * heading * np.sin(e3)
+    np.testing.assert_allclose(a["v_law_mps"], v_law, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(a["w_law_radps"], w_law, rtol=1e-3, atol=1e-3)
+    total = a["lyapunov_dv_motion"][:-1] + a["lyapunov_dv_replan"][:-1]
+    np.testing.assert_allclose(total, np.diff(a["lyapunov"]), atol=1e-4)
+    causes = [r[col["lyapunov_rise"]] for r in rows]
+    counts = report["lyapunov"]
+    assert counts["steps"] == sum(r[col["lyapunov_dv_motion"]] is not None for r in rows)
+    assert counts["rises"] == {name: causes.count(name) for name in counts["rises"]}
+    assert counts["not_rising"] == counts["steps"] - sum(counts["rises"].values())
+    assert counts["rises"]["law"] == 0
+    line = next(x for x in run_output["out"].splitlines() if x.startswith("Lyapunov V"))
+    assert f"falls or holds on {counts['not_rising']} of {counts['steps']} steps" in line
 
 
 def test_run_and_eval_agree_on_a_world(run_output, eval_output):

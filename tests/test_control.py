@@ -17,6 +17,7 @@ from jax.test_util import check_grads
 from turnpoint_jax import control
 from turnpoint_jax.robot import saturate
 from turnpoint_jax.types import Gains, SimConfig
+from turnpoint_jax.velocity import next_linear_velocity
 
 PI = math.pi
 E_HALF_PI = math.exp(PI / 2.0)  # 4.810477...
@@ -301,8 +302,11 @@ def test_lyapunov_gradient_by_grad_matches_closed_form():
 # Closed-loop integration (RK4, float64).
 
 N_TRAJ = 200
-DT = 0.0025  # [s]
-N_STEPS = 2400  # 6 s
+# [s] RK4's step: fine enough for the stiffest runs here (paper_dm, v_nv near 1 m/s, |e3| near pi: at
+# 2.5 ms one run of 200 rose by 0.09 from integration error alone; at 1.25 ms and 0.625 ms none of 108
+# seeds x gains x references did).
+DT = 0.00125
+N_STEPS = 4800  # 6 s
 
 
 def _references(rng, n, time_varying):
@@ -323,7 +327,27 @@ def _references(rng, n, time_varying):
     return dict(mean=mean, amp_v=amp_v, amp_w=amp_w, freq=freq, phase=phase, w0=w0)
 
 
+def _field_references(rng, n, gains):
+    """Reference signals from the velocity field and the DRC: the via pose travels at Vmax from 0-2 m past
+    its start, toward a goal 1-8 m ahead, past a turning point 0.5-4 m ahead; v_nv is Eqs. 8-9 of those
+    distances (``velocity.next_linear_velocity``) and, within 1 m of the turning point, the via pose
+    turns on the DRC (w_nv = side v_nv / R_D, ``velocity.next_angular_velocity``)."""
+    return dict(
+        d_ci0=rng.uniform(0.0, 2.0, n),
+        d_cg0=rng.uniform(1.0, 8.0, n),
+        d_ct0=rng.uniform(0.5, 4.0, n),
+        side=rng.choice([-1.0, 1.0], n),
+        field=gains,
+    )
+
+
 def _ref_at(ref, t):
+    if "field" in ref:
+        g = ref["field"]
+        travel = g.Vmax * t
+        d_ct = jnp.abs(ref["d_ct0"] - travel)
+        v_nv = next_linear_velocity(ref["d_ci0"] + travel, jnp.maximum(ref["d_cg0"] - travel, 0.0), d_ct, g)
+        return v_nv, jnp.where(d_ct < 1.0, ref["side"] * v_nv / g.RD, 0.0)
     v_nv = ref["mean"] + ref["amp_v"] * jnp.sin(ref["freq"][0] * t + ref["phase"][0])
     w_nv = ref["w0"] + ref["amp_w"] * jnp.sin(ref["freq"][1] * t + ref["phase"][1])
     return v_nv, w_nv
@@ -347,9 +371,10 @@ def _make_rhs(gains, limits=None):
     return rhs
 
 
-def _rk4_lyapunov_trace(e0, ref, gains, limits=None, dt=DT, n_steps=N_STEPS):
-    """V at every step of an RK4 run, and whether saturation acted during each step."""
-    rhs = _make_rhs(gains, limits)
+def _rk4_lyapunov_trace(e0, ref, gains, limits=None, dt=DT, n_steps=N_STEPS, law_gains=None):
+    """V at every step of an RK4 run, and whether saturation acted during each step. ``law_gains``: the
+    law's gains where they differ from V's (a wrong law)."""
+    rhs = _make_rhs(gains if law_gains is None else law_gains, limits)
 
     def step(carry, _):
         e, t = carry
@@ -377,14 +402,20 @@ INTEGRATION_GAINS = {
 }
 
 
-@pytest.mark.parametrize("time_varying", [False, True], ids=["constant-ref", "time-varying-ref"])
+@pytest.mark.parametrize("reference", ["constant", "time-varying", "field"])
 @pytest.mark.parametrize("which", list(INTEGRATION_GAINS))
-def test_closed_loop_lyapunov_never_increases(which, time_varying):
-    rng = np.random.default_rng(10 + 2 * list(INTEGRATION_GAINS).index(which) + int(time_varying))
+def test_closed_loop_lyapunov_never_increases(which, reference):
+    # Reference velocities drawn independently (constant or sinusoids), or those of the velocity field
+    # and the DRC along a nominal path (Eqs. 8-9).
+    kind = ["constant", "time-varying", "field"].index(reference)
+    rng = np.random.default_rng(10 + 3 * list(INTEGRATION_GAINS).index(which) + kind)
     e0 = _initial_errors(rng, N_TRAJ)
-    ref = _references(rng, N_TRAJ, time_varying)
     with jax.enable_x64(True):
         gains = to_f64(INTEGRATION_GAINS[which]())
+        if reference == "field":
+            ref = _field_references(rng, N_TRAJ, gains)
+        else:
+            ref = _references(rng, N_TRAJ, reference == "time-varying")
         ref64 = jax.tree.map(jnp.asarray, ref)
         v_trace, _, _ = _rk4_trace_jit(jnp.asarray(e0), ref64, gains)
         v_trace = np.asarray(v_trace)
@@ -401,7 +432,8 @@ def test_closed_loop_lyapunov_never_increases(which, time_varying):
 
 
 def test_closed_loop_integration_can_detect_a_wrong_law():
-    # The check above is not vacuous: flipping the sign of the k2 term breaks monotonicity.
+    # The check above is not vacuous: the k2 term of the law negated, V keeping the true k2 (positive
+    # definite), adds 2 v_nv e2 sin e3 to V', and V rises wherever that outweighs Eq. 7.
     rng = np.random.default_rng(99)
     e0 = _initial_errors(rng, 50)
     ref = _references(rng, 50, False)
@@ -410,14 +442,15 @@ def test_closed_loop_integration_can_detect_a_wrong_law():
         gains = to_f64(Gains.paper())
         bad = gains._replace(k2=-gains.k2)
 
-        def bad_rhs_trace(e0_, ref_):
-            # V with the true k2, dynamics with the wrong one.
-            v_trace, _, _ = _rk4_lyapunov_trace(e0_, ref_, bad, n_steps=400)
+        def bad_law_trace(e0_, ref_):
+            v_trace, _, _ = _rk4_lyapunov_trace(e0_, ref_, gains, n_steps=400, law_gains=bad)
             return v_trace
 
-        v_trace = np.asarray(jax.jit(bad_rhs_trace)(jnp.asarray(e0), jax.tree.map(jnp.asarray, ref)))
-    # With k2 < 0, V as computed with that k2 is not positive definite, and it increases somewhere.
-    assert np.any(np.diff(v_trace, axis=0) > 1e-6)
+        v_trace = np.asarray(jax.jit(bad_law_trace)(jnp.asarray(e0), jax.tree.map(jnp.asarray, ref)))
+        good = np.asarray(_rk4_trace_jit(jnp.asarray(e0), jax.tree.map(jnp.asarray, ref), gains)[0])
+    rises = np.diff(v_trace, axis=0) > 1e-6
+    assert rises.any(axis=0).sum() >= 10  # V rises on many of the 50 runs
+    assert np.all(np.diff(good, axis=0) <= 1e-10 * (1.0 + good[:-1]))  # the true law, same runs: never
 
 
 # --------------------------------------------------------------------------------------------------

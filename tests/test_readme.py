@@ -27,6 +27,10 @@ def test_the_python_api_example_runs(capsys):
     assert np.asarray(scope["results"].reached).all()
     V = np.asarray(scope["V"])
     assert V.shape[0] == 4 and np.isfinite(V).all() and (V >= 0).all()
+    # No step of the law's own command raises V past the zero-order-hold bound (docs/lyapunov.md).
+    check = scope["check"]
+    assert check["rises"]["law"] == 0 and check["law_steps"] > 0
+    assert check["not_rising"] + sum(check["rises"].values()) == check["steps"] > 1000
     assert "True" in capsys.readouterr().out
 
 

@@ -7,6 +7,7 @@ before anything else runs.
 from turnpoint_jax import (
     baselines,
     control,
+    lyapunov,
     planner,
     tps,  # noqa: F401  (registers "tps"; registry.BUILT_IN fixes the table order)
     velocity,
@@ -59,6 +60,7 @@ __all__ = [
     "evaluate",
     "init_state",
     "load_world",
+    "lyapunov",
     "pack_worlds",
     "planner",
     "rollout",

@@ -50,6 +50,8 @@ class Plan(NamedTuple):
     mode: Array  # () int32 MODE_STRAIGHT / MODE_TURNING / MODE_LOCAL_MINIMUM
     memory: Array  # () int32 remembered local-minimum side (0: none)
     lyapunov: Array  # () the tracking controller's Lyapunov function (Eq. 6) at the step's start, or 0
+    v_law: Array | None = None  # () [m/s] the tracking law's v (Eq. 4) before margins and limits (None: none)
+    w_law: Array | None = None  # () [rad/s] the tracking law's w before margins and limits (None: none)
 
 
 def straight_plan(obs: Observation, v_cmd: Array) -> Plan:

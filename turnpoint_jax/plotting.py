@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle
 
-from turnpoint_jax import planner
+from turnpoint_jax import lyapunov, planner
 from turnpoint_jax.corners import extract_corners
 from turnpoint_jax.files import atomic_write
 from turnpoint_jax.geometry import safe_norm
@@ -391,6 +391,40 @@ def plot_rollout(
     check_plot_path(path)
     fig = rollout_figure(spec, records, result, cfg, gains, step=step, footprints=footprints)
     save_figure(fig, path)
+
+
+@styled
+def lyapunov_figure(steps: lyapunov.LyapunovSteps, dt: float, title: str = "") -> Figure:
+    """One rollout's Lyapunov check (``lyapunov.analyse`` of one world's records, arrays (T - 1,)):
+    V over time with each rise marked by its cause, and each step's change of V split into the motion
+    and the re-planning (symmetric log scale)."""
+    if np.ndim(steps.v) != 1:
+        raise ValueError("lyapunov_figure draws one rollout: analyse one world's records")
+    run = np.flatnonzero(steps.counted)
+    t = run * dt
+    colours = dict(zip(lyapunov.CAUSES, PALETTE[1:], strict=False))
+    fig = Figure(figsize=(9, 5.5), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.semilogy(t, steps.v[run] + 1e-9, color=BLUE, linewidth=1.2, label="V (Eq. 6)")
+    for code, name in enumerate(lyapunov.CAUSES):
+        at = run[steps.cause[run] == code]
+        if at.size:
+            top.plot(at * dt, steps.v[at] + 1e-9, "o", markersize=3, color=colours[name], label=name)
+    top.set_ylabel("V at the step's start [m^2]")
+    top.legend(loc="upper right", fontsize=8, ncols=2, title="rises of V by cause", title_fontsize=8)
+    bottom.plot(t, steps.dv_motion[run], color=BLUE, linewidth=1.0, label="the motion")
+    bottom.plot(t, steps.dv_replan[run], color=VERMILLION, linewidth=1.0, label="the re-planning")
+    bottom.set_yscale("symlog", linthresh=1e-4)
+    bottom.axhline(0.0, color=BLACK, linewidth=0.6)
+    bottom.set_ylabel("change of V over the step [m^2]")
+    bottom.set_xlabel("time t [s]")
+    bottom.legend(loc="upper right", fontsize=8)
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    counts = lyapunov.summary(steps)
+    share = counts["not_rising"] / max(counts["steps"], 1)
+    fig.suptitle(f"{title}{': ' if title else ''}V falls or holds on {share:.1%} of {counts['steps']} steps")
+    return fig
 
 
 @styled

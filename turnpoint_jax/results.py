@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from turnpoint_jax import planner
+from turnpoint_jax import lyapunov, planner
 from turnpoint_jax.files import atomic_write_text, check_writable
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.robots import NOISE_KEYS
@@ -34,7 +34,17 @@ from turnpoint_jax.version import __version__
 from turnpoint_jax.world import WorldSpec
 
 MODE_NAMES = {MODE_STRAIGHT: "straight", MODE_TURNING: "turning", MODE_LOCAL_MINIMUM: "local minimum"}
-TRAJECTORY_COLUMNS = ("t_s", "x_m", "y_m", "theta_rad", "v_mps", "w_radps", "mode")
+#: The run report's trajectory columns: the pose at the step's start, the applied command, the search's
+#: mode, the via pose and its velocities, the command before the margins and limits (the law's) and after
+#: the margins (the planner's), V (Eq. 6) at the step's start, and the step's change of V split into the
+#: motion and the re-planning with the cause of a rise (``turnpoint_jax.lyapunov``; None where the step
+#: has no next record or the planner has no turning points).
+TRAJECTORY_COLUMNS = (
+    *("t_s", "x_m", "y_m", "theta_rad", "v_mps", "w_radps", "mode"),
+    *("via_x_m", "via_y_m", "via_theta_rad", "v_nv_mps", "w_nv_radps"),
+    *("v_law_mps", "w_law_radps", "v_cmd_mps", "w_cmd_radps", "lyapunov"),
+    *("lyapunov_dv_motion", "lyapunov_dv_replan", "lyapunov_rise"),
+)
 TURNING_POINT_COLUMNS = ("t_s", "x_m", "y_m", "mode")
 TURNING_POINT_TOLERANCE = 0.05  # [m] turning points closer than this to a kept one are the same point
 
@@ -247,7 +257,7 @@ def run_report(
     r = single_result(result)
     traj = trajectory(records, cfg)
     counts = np.bincount(traj.mode, minlength=3) if len(traj.mode) else np.zeros(3, int)
-    rows = np.column_stack([traj.t, traj.pose, traj.v, traj.w, traj.mode]) if len(traj.t) else []
+    rows, check = _trajectory_rows(traj, single_records(records), gains, cfg)
     return {
         "world": {"name": spec.name, "source": spec.source},
         planner.get(cfg.planner).params_key: gains_to_dict(gains),
@@ -260,12 +270,45 @@ def run_report(
         },
         "final_pose": [_num(x, 6) for x in r.final_pose],
         "trajectory_columns": list(TRAJECTORY_COLUMNS),
-        "trajectory": [[_num(x, 6) for x in row[:-1]] + [int(row[-1])] for row in rows],
+        "trajectory": rows,
         "turning_point_columns": list(TURNING_POINT_COLUMNS),
         "turning_points": [
             [_num(t, 3), _num(x, 6), _num(y, 6), m] for t, x, y, m in distinct_turning_points(traj)
         ],
+        "lyapunov": check,
     }
+
+
+def _trajectory_rows(
+    traj: Trajectory, rec: StepRecord, gains: Gains, cfg: SimConfig
+) -> tuple[list[list], dict[str, Any] | None]:
+    """The run report's trajectory rows (``TRAJECTORY_COLUMNS``) and its Lyapunov counts
+    (``lyapunov.summary``; None for a planner without turning points, a rollout of one step, or a robot
+    with pose noise)."""
+    keep = ~np.asarray(rec.done, bool)
+    n = len(traj.t)
+    noise_free = cfg.robot.pose_noise_xy == 0.0 and cfg.robot.pose_noise_heading == 0.0
+    checked = planner.get(cfg.planner).turning_points and len(keep) >= 2 and noise_free
+    steps = lyapunov.analyse(rec, gains, cfg) if checked else None
+    numbers = np.column_stack(
+        [
+            np.asarray(rec.via, np.float64)[keep],
+            *(np.asarray(getattr(rec, f), np.float64)[keep] for f in ("v_nv", "w_nv", "v_law", "w_law")),
+            *(np.asarray(getattr(rec, f), np.float64)[keep] for f in ("v_cmd", "w_cmd", "lyapunov")),
+        ]
+    )
+    rows = []
+    for k in range(n):
+        row = [_num(x, 6) for x in (traj.t[k], *traj.pose[k], traj.v[k], traj.w[k])] + [int(traj.mode[k])]
+        row += [_num(x, 6) for x in numbers[k]]
+        if steps is not None and k < len(steps.dv):
+            cause = int(steps.cause[k])
+            row += [_num(steps.dv_motion[k], 9), _num(steps.dv_replan[k], 9)]
+            row += [None if cause == lyapunov.NO_RISE else lyapunov.CAUSES[cause]]
+        else:
+            row += [None, None, None]
+        rows.append(row)
+    return rows, None if steps is None else lyapunov.summary(steps)
 
 
 # ---------------------------------------------------------------------------------------------

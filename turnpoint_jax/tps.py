@@ -189,13 +189,14 @@ def act(
         memory, flipped = patience_memory(state, cfg)
     p = plan(obs.pose, memory, obs.rays, obs.target, start, gains, cfg)
     e = tracking_error(obs.pose, p.via)
-    v_cmd, w_cmd = control_law(e, p.v_nv, p.w_nv, gains)
+    v_law, w_law = control_law(e, p.v_nv, p.w_nv, gains)
+    v_cmd, w_cmd = v_law, w_law
     if cfg.margins.turn_hold is not None:
         w_cmd = held_turn(robot, v_cmd, w_cmd, cfg)
     if cfg.margins.clearance_brake is not None:
         v_cmd = braked_speed(robot, v_cmd, w_cmd, obs.rays, gains.Vmax, cfg)
     new = state._replace(memory=p.memory, flipped=flipped, started=jnp.array(True), start=start)
-    return new, (v_cmd, w_cmd), p._replace(lyapunov=lyapunov(e, gains))
+    return new, (v_cmd, w_cmd), p._replace(lyapunov=lyapunov(e, gains), v_law=v_law, w_law=w_law)
 
 
 def _load_gains(spec):

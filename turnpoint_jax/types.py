@@ -457,12 +457,23 @@ class SimState(NamedTuple):
 
 
 class StepRecord(NamedTuple):
-    """Per-step output of a recorded rollout (one row per control step)."""
+    """Per-step output of a recorded rollout (one row per control step).
+
+    The command at three stages: the tracking law's (``v_law``, ``w_law``: Eq. 4, before any margin or
+    limit; for a planner without a law, its command), the planner's (``v_cmd``, ``w_cmd``: after its
+    margins, ``turn_hold`` and the clearance brake) and the applied one (``v``, ``w``: after the speed
+    and acceleration limits, and the wheels' command noise). ``turnpoint_jax.lyapunov`` reads them.
+    """
 
     pose: Array  # (3,) [m, m, rad] pose at the start of the step
-    v: Array  # () [m/s]
-    w: Array  # () [rad/s]
+    v: Array  # () [m/s] applied during the step
+    w: Array  # () [rad/s] applied during the step
     v_nv: Array  # () [m/s] next heading velocity
+    w_nv: Array  # () [rad/s] angular velocity of the via pose
+    v_law: Array  # () [m/s] the tracking law's v, before any margin or limit
+    w_law: Array  # () [rad/s] the tracking law's w, before any margin or limit
+    v_cmd: Array  # () [m/s] the planner's v, after its margins, before the robot's limits
+    w_cmd: Array  # () [rad/s] the planner's w, after its margins, before the robot's limits
     mode: Array  # () int32
     turning_point: Array  # (2,) [m]
     via: Array  # (3,) [m, m, rad] next via pose

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TextIO
 
-from turnpoint_jax import arguments
+from turnpoint_jax import arguments, lyapunov
 from turnpoint_jax import planner as planners_registry
 from turnpoint_jax.cli.common import (
     NON_FINITE_STATUS,
@@ -110,6 +110,8 @@ def _summary_lines(args, spec, report, results, gains, cfg) -> list[tuple[str, s
         ),
         ("turning points", f"{len(report['turning_points'])} distinct"),
     ]
+    if report["lyapunov"] is not None:  # turnpoint_jax.lyapunov: V's changes and the causes of its rises
+        lines.append(("Lyapunov V", lyapunov.summary_line(report["lyapunov"])))
     if not planners_registry.get(args.planner).turning_points:  # no modes and no turning points
         lines = [(k, v) for k, v in lines if k not in ("modes [steps]", "turning points")]
     return lines
