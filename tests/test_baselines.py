@@ -356,19 +356,30 @@ def test_dwa_window_and_admissibility_by_hand():
 
 
 def test_cvm_heading_term_turns_toward_the_goal():
-    # Goal to the left and nothing in the way: the CVM turns left (rv > 0) at full window speed.
-    spec = scene(goal=(2.0, 5.5))
+    # Nothing in the way, in a room symmetric about the robot's heading line (y = 3): the CVM turns left
+    # (w > 0) for a goal on the left, right by the same rate for the mirrored goal, and not at all for a
+    # goal straight ahead; it drives on (v > 0) in all three.
     pose = jnp.array([1.0, 3.0, 0.0])
-    v_cmd, w_cmd = COMMAND["cvm"](
-        pose,
-        jnp.float32(0.3),
-        jnp.float32(0.0),
-        scan_of(spec, pose),
-        jnp.array([2.0, 5.5]),
-        CVMParams.default(),
-        CFG,
+
+    def command(goal):
+        spec = scene(goal=goal)
+        v, w = COMMAND["cvm"](
+            pose,
+            jnp.float32(0.3),
+            jnp.float32(0.0),
+            scan_of(spec, pose),
+            jnp.array(goal),
+            CVMParams.default(),
+            CFG,
+        )
+        return float(v), float(w)
+
+    (v_left, w_left), (v_right, w_right), (v_ahead, w_ahead) = map(
+        command, [(2.0, 5.5), (2.0, 0.5), (7.0, 3.0)]
     )
-    assert float(w_cmd) > 0.0 and float(v_cmd) > 0.0
+    assert w_left > 0.0 and v_left > 0.0 and v_right > 0.0 and v_ahead > 0.0
+    assert w_right == pytest.approx(-w_left, abs=1e-5) and v_right == pytest.approx(v_left, abs=1e-5)
+    assert abs(w_ahead) < 0.25 * w_left
 
 
 # ---------------------------------------------------------------------------------------------

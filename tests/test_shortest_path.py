@@ -288,6 +288,16 @@ def test_shipped_worlds_match_the_grid(suite):
         assert sp.length <= grid + 1e-9 <= 1.02 * sp.length, path.name
 
 
+def _in_convex_polygon(point, corners) -> bool:
+    """Whether ``point`` lies inside or on the convex polygon ``corners`` (counter-clockwise or not)."""
+    x, y = point
+    sides = [
+        (bx - ax) * (y - ay) - (by - ay) * (x - ax)
+        for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1], strict=True)
+    ]
+    return all(c >= -1e-12 for c in sides) or all(c <= 1e-12 for c in sides)
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     x=st.floats(1.5, 4.5),
@@ -299,10 +309,12 @@ def test_shipped_worlds_match_the_grid(suite):
 def test_one_tilted_box_path_is_valid(x, y, w, h, tilt):
     c, s = math.cos(tilt), math.sin(tilt)
     corners = [[x + c * u - s * v, y + s * u + c * v] for u, v in ((-w, -h), (w, -h), (w, h), (-w, h))]
-    try:
-        spec = world(obstacles=[corners])
-    except WorldError:
-        return  # start or goal inside the box
+    inside = [_in_convex_polygon(p, corners) for p in ((0.5, 2.0), (5.5, 2.0))]
+    if any(inside):  # start or goal inside the box: the world is refused, naming the point
+        with pytest.raises(WorldError, match="is inside or on obstacles"):
+            world(obstacles=[corners])
+        return
+    spec = world(obstacles=[corners])
     sp = shortest_path(spec, R)
     if sp.reachable:
         assert_valid_path(spec, sp)
