@@ -45,6 +45,7 @@ def test_report_layout(report):
         "gradient",
         "numpy",
         "planners",
+        "pipeline",
         "memory",
         "command",
     } <= set(report)
@@ -94,6 +95,19 @@ def test_early_exit_stops_when_every_world_is_done(report):
     chunk_s = e["chunk_steps"] * 0.05
     assert e["chunks_arriving"] == pytest.approx(e["arrival_s"] / chunk_s, abs=1.01)
     assert e["chunks_running"] == e["horizon_chunks"] > e["chunks_arriving"]
+
+
+def test_pipeline_runs_the_step_figures_world_steps(report):
+    # evaluate over the same 8 worlds with a horizon of the 5 steps: none arrives or collides that soon
+    # (the goal is 8 m away), so every world runs all 5 steps, 40 in all, and one world runs 5.
+    p = report["pipeline"]
+    assert p["worlds"] == 8 and p["world_steps"] == 8 * 5
+    assert p["eval_over_step"] == pytest.approx(
+        p["eval_world_steps_per_s"] / report["step"]["world_steps_per_s"], rel=0.02
+    )
+    # The rate is over the whole warm call (warm_s rounded to the millisecond).
+    assert p["world_steps"] / p["eval_world_steps_per_s"] == pytest.approx(p["warm_s"], abs=6e-4)
+    assert all(p[k] >= 0 for k in ("cold_s", "warm_s", "first_result_cold_s", "first_result_warm_s"))
 
 
 def test_bad_options_are_one_line_errors(tmp_path, capsys):

@@ -18,6 +18,11 @@ room's start pose.
   the share of worlds whose gradient is finite;
 * numpy: the same raycast and step in plain numpy (``benchmarks/numpy_reference.py``), in this process;
 * planners: world-steps/s of the baseline planners (``turnpoint_jax.baselines``) in the same simulator;
+* pipeline: ``turnpoint eval``'s own path (``evaluate.evaluate``: capacity classes, the streaming batch
+  with slots refilled, the per-world rows and the statistics; no shortest paths) on the same worlds with
+  a horizon of the step figure's ``steps``, so that it runs the same world-steps: its world-steps/s over
+  the whole call beside the step's, cold (its first call in this process) and warm, and the same for one
+  world alone (the time to a first result);
 * memory: the process's peak resident set (``ru_maxrss``) and device memory statistics where reported.
 """
 
@@ -69,7 +74,7 @@ class BenchOptions:
 RAYCAST_REPEATS = 10
 
 #: Sections of the report that ``--skip`` may leave out (the raycast and the step always run).
-SECTIONS = ("early-exit", "gradient", "numpy", "planners")
+SECTIONS = ("early-exit", "gradient", "numpy", "planners", "pipeline")
 
 
 def box_worlds(n: int, boxes: int, seed: int = 0) -> list[WorldSpec]:
@@ -248,6 +253,12 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
         log(f"planner {name}: {n} worlds x {opts.steps} steps")
         report["planners"][name] = _planner_figures(name, worlds, keys, cfg, n, opts, report, scans)
 
+    if "pipeline" in opts.skip:
+        report["pipeline"] = skipped
+    else:
+        log(f"pipeline: evaluate of the {n} worlds, {opts.steps} steps each")
+        report["pipeline"] = _pipeline(specs, gains, cfg, opts, report)
+
     report["memory"]["peak_rss_mb"] = _peak_rss_mb()
     report["memory"]["devices"] = _device_memory()
     return report
@@ -381,6 +392,37 @@ def _gradient(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, mes
     }
 
 
+def _pipeline(specs, gains: Gains, cfg: SimConfig, opts: BenchOptions, report) -> dict[str, Any]:
+    """``evaluate`` of the step figure's worlds for its ``steps`` (the same world-steps), twice, and of
+    one world twice; world-steps/s over each whole call, against the step's."""
+    from turnpoint_jax.evaluate import Suite, evaluate
+
+    pipe_cfg = cfg.replace(max_time=opts.steps * cfg.robot.dt)
+
+    def run(worlds) -> tuple[float, int]:
+        start = time.perf_counter()
+        _, timing = evaluate([Suite("bench", tuple(worlds))], gains, pipe_cfg, shortest=False)
+        seconds = time.perf_counter() - start
+        return seconds, timing["world_steps"]
+
+    cold_s, steps = run(specs)
+    warm_s, _ = run(specs)
+    one_cold_s, _ = run(specs[:1])
+    one_warm_s, _ = run(specs[:1])
+    rate = steps / warm_s
+    step_rate = report["step"]["world_steps_per_s"]
+    return {
+        "worlds": len(specs),
+        "world_steps": steps,
+        "cold_s": _round(cold_s, 3),
+        "warm_s": _round(warm_s, 3),
+        "eval_world_steps_per_s": _round(rate),
+        "eval_over_step": _round(rate / step_rate, 3),
+        "first_result_cold_s": _round(one_cold_s, 3),
+        "first_result_warm_s": _round(one_warm_s, 3),
+    }
+
+
 def _numpy_figures(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions, report) -> dict[str, Any]:
     ref = numpy_reference()
     if ref is None:
@@ -491,6 +533,14 @@ def format_report(report: dict[str, Any]) -> str:
             f"early exit: worlds that all arrive by {e['arrival_s']} s of a {e['horizon_s']:g} s horizon "
             f"stop after {e['chunks_arriving']} of {e['horizon_chunks']} chunks and cost "
             f"{e['cost_share']:.2f} of a batch that runs the whole horizon"
+        )
+    pipe = report.get("pipeline", {"skipped": True})
+    if not pipe.get("skipped"):
+        lines.append(
+            f"pipeline (evaluate, {pipe['worlds']} worlds): {pipe['eval_world_steps_per_s']:,.0f} "
+            f"world-steps/s warm, {pipe['eval_over_step']:.2f} of the step's; {pipe['cold_s']:.1f} s cold, "
+            f"{pipe['warm_s']:.1f} s warm; one world {pipe['first_result_cold_s']:.1f} s cold, "
+            f"{pipe['first_result_warm_s']:.1f} s warm"
         )
     g = report["gradient"]
     if g.get("available"):

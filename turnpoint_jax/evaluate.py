@@ -277,7 +277,8 @@ def evaluate(
       (report, timing): ``{"gains", "config", "summary", "suites": {label: statistics}, "worlds": [rows]}``
       ("params" instead of "gains" for a baseline planner, ``cfg.planner``),
       where ``summary`` and each row keep the core eval schema and nothing depends on the machine's speed;
-      and ``{"seconds", "worlds_per_s", "world_steps_per_s"}`` of this run (compilation included).
+      and ``{"seconds", "worlds_per_s", "world_steps_per_s", "world_steps"}`` of this run (compilation
+      included; ``world_steps``: the control steps its rollouts ran, all worlds together).
 
     Raises:
       TypeError: an item of ``suites`` that is not a ``Suite`` (wrap bare worlds as
@@ -392,5 +393,6 @@ def _evaluate(
         "seconds": round(elapsed, 3),
         "worlds_per_s": round(len(entries) / elapsed, 2) if elapsed > 0 else None,
         "world_steps_per_s": round(total_steps / elapsed, 1) if elapsed > 0 else None,
+        "world_steps": total_steps,
     }
     return report, timing

@@ -47,7 +47,11 @@ def add_parser(sub) -> None:
         help=f"split the CPU into N devices (<= {MAX_CPU_DEVICES})",
     )
     p.add_argument(
-        "--skip", nargs="+", default=[], metavar="SECTION", help="early-exit, gradient, numpy, planners"
+        "--skip",
+        nargs="+",
+        default=[],
+        metavar="SECTION",
+        help="early-exit, gradient, numpy, planners, pipeline",
     )
     p.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
