@@ -156,7 +156,7 @@ def analyse(records: StepRecord, gains: Gains, cfg: SimConfig) -> LyapunovSteps:
     )
     replan_cause = np.where(mode_next != mode, MODE_SWITCH, REPLANNING)
     cause = np.where(dv_motion >= dv_replan, motion_cause, replan_cause)
-    counted = (f["done"][..., :-1] == 0.0) & np.ones_like(dv, bool)
+    counted = f["done"][..., :-1] == 0.0
     cause = np.where(counted & (dv > tol), cause, NO_RISE)
     return LyapunovSteps(counted, v0, dv, dv_motion, dv_replan, law, bound, cause.astype(np.int64))
 
