@@ -112,7 +112,9 @@ def _damp(x: Array, damping: Array) -> Array:
 
     ``damping`` = (decay, clip): reverse mode then forgets a step's influence on the future by a factor
     ``decay`` per step (a truncated, discounted backpropagation through time) and never carries more
-    than ``clip`` seconds per unit of state from one step to the one before.
+    than ``clip`` seconds per unit of state from one step to the one before. Only steps that run are
+    damped (``_one_step``): a finished rollout's frozen steps pass the cotangent on unchanged, so how
+    many of them a chunk runs (which depends on the other worlds of the batch) changes nothing.
     """
     del damping
     return x
@@ -141,8 +143,11 @@ def _damped(state: SimState, damping: Array | None) -> SimState:
 def _one_step(
     carry: _Carry, world: World, gains: Gains, damping, *, cfg: SimConfig, scfg: SurrogateConfig
 ) -> _Carry:
-    new, _ = step(_damped(carry.state, damping), world, gains, cfg)
     running = ~carry.state.done  # the step ran (a done rollout stays frozen)
+    if damping is not None:  # a frozen step forgets nothing: its damping is the identity (decay 1, no clip)
+        identity = jnp.asarray([1.0, jnp.inf], damping.dtype)
+        damping = jnp.where(running, damping, identity)
+    new, _ = step(_damped(carry.state, damping), world, gains, cfg)
     a = _not_arrived(new, world, scfg)
     c = clearance(new.pose[:2], world, cfg.robot.radius)
     b = jax.nn.softplus((scfg.margin - c) / scfg.softness) * (scfg.softness / scfg.margin)

@@ -36,6 +36,7 @@ from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import pack_worlds, world_from_dict
 
 from child import kill_when_paused
+from scenes import room
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_TIME = "5"  # [s] horizon of the test runs
@@ -43,22 +44,12 @@ STEPS = 6  # steps of the uninterrupted run
 VAL_EVERY = "2"
 
 
-def _room(name: str, start, goal, circles=()) -> dict:
-    return {
-        "name": name,
-        "bounds": [0.0, 0.0, 6.0, 4.0],
-        "start": list(start),
-        "goal": list(goal),
-        "circles": [list(c) for c in circles],
-    }
-
-
 # Empty-ish rooms: the robot drives straight to the goal (no turning point), reaching it within 5 s.
 TRAIN_WORLDS = [
-    _room("near", [1.0, 2.0, 0.5], [2.3, 2.2]),
-    _room("offset", [1.0, 1.0, -0.4], [2.0, 1.8], circles=[(4.5, 3.0, 0.3)]),
+    room("near", [1.0, 2.0, 0.5], [2.3, 2.2]),
+    room("offset", [1.0, 1.0, -0.4], [2.0, 1.8], circles=[(4.5, 3.0, 0.3)]),
 ]
-VAL_WORLDS = [_room("val", [1.2, 2.5, 0.3], [2.5, 2.0])]
+VAL_WORLDS = [room("val", [1.2, 2.5, 0.3], [2.5, 2.0])]
 
 
 def _write_worlds(folder: Path, worlds: list[dict]) -> str:
@@ -182,7 +173,7 @@ def test_a_malformed_history_is_one_error_and_the_curve_leaves_it_out(tmp_path, 
 
 
 # ---------------------------------------------------------------------------------------------
-# The surrogate's gradient against central finite differences (float64, a smooth regime).
+# The surrogate's gradient against central finite differences (float64 and float32, a smooth regime).
 
 
 # A 2 s horizon; a small scanner and search budget keep the compilations of the gradients short (the
@@ -199,8 +190,8 @@ def _smooth_regime_check(dtype, h: float, rtol: float, atol: float) -> None:
     never arriving or colliding within 2 s; a wide sigmoid and margin make every term contribute.
     """
     worlds_json = [
-        _room("a", [1.0, 2.0, 0.5], [3.0, 2.4], circles=[(2.0, 1.2, 0.2)]),
-        _room("b", [1.0, 1.5, -0.3], [3.5, 1.2], circles=[(2.5, 0.5, 0.25)]),
+        room("a", [1.0, 2.0, 0.5], [3.0, 2.4], circles=[(2.0, 1.2, 0.2)]),
+        room("b", [1.0, 1.5, -0.3], [3.5, 1.2], circles=[(2.5, 0.5, 0.25)]),
     ]
     specs = [world_from_dict(w) for w in worlds_json]
     cfg = SMOOTH_CFG
@@ -236,11 +227,25 @@ def test_surrogate_gradient_matches_central_differences_in_float64():
         _smooth_regime_check(jnp.float64, h=1e-6, rtol=1e-4, atol=1e-6)
 
 
-def test_surrogate_gradient_matches_directional_differences_in_float32():
-    # float32 differences are too noisy coordinate by coordinate; along a direction they are not.
+#: float32: the largest error |g - fd| / |fd| a gradient may have against the differences: a quarter of
+#: the 20% error that must fail, six times the error measured of the true gradient (0.008).
+FLOAT32_TOL = 0.05
+
+
+def test_surrogate_gradient_matches_differences_in_float32():
+    """float32, the tuner's dtype: autodiff against central differences along every coordinate, compared
+    as one vector, |g - fd| <= FLOAT32_TOL |fd|; a gradient 20% off, scaled by 0.8 or with a fifth of
+    its norm added orthogonally, is refused.
+
+    The rooms of the float64 check with the start headings -0.3 and 0.0 rad instead of 0.5 and -0.3
+    (still no turning point, arrival or collision): at the float64 check's headings the gradient is
+    0.0044 s per raw unit, of which float32 differences of the 8 s surrogate (one rounding step is 1e-6
+    s) resolve only 10-20% (error 0.12 as one vector); here it is 0.04. h = 3e-3 stays off the speed
+    limits' kinks: when this test was written the error was 0.006-0.013 for every h from 1e-3 to 1e-2.
+    """
     worlds_json = [
-        _room("a", [1.0, 2.0, 0.5], [3.0, 2.4], circles=[(2.0, 1.2, 0.2)]),
-        _room("b", [1.0, 1.5, -0.3], [3.5, 1.2], circles=[(2.5, 0.5, 0.25)]),
+        room("a", [1.0, 2.0, -0.3], [3.0, 2.4], circles=[(2.0, 1.2, 0.2)]),
+        room("b", [1.0, 1.5, 0.0], [3.5, 1.2], circles=[(2.5, 0.5, 0.25)]),
     ]
     worlds = pack_worlds([world_from_dict(w) for w in worlds_json])
     cfg = SMOOTH_CFG
@@ -248,23 +253,34 @@ def test_surrogate_gradient_matches_directional_differences_in_float32():
     space = make_space(tune_rd=True)
     base = Gains.paper_dm()
     raw0 = jnp.asarray(from_gains(base, space), jnp.float32)
-    vg = jax.jit(
-        jax.value_and_grad(
-            lambda r: jnp.mean(surrogate_terms(worlds, to_gains(r, base, space), cfg, scfg).total)
-        )
-    )
-    _, grad = vg(raw0)
+
+    def f(r):
+        terms = surrogate_terms(worlds, to_gains(r, base, space), cfg, scfg)
+        return jnp.mean(terms.total), terms
+
+    vg = jax.jit(jax.value_and_grad(f, has_aux=True))
+    (_, terms), grad = vg(raw0)
+    assert not bool(np.any(np.asarray(terms.remaining) == 0.0))  # nobody arrived
     grad = np.asarray(grad, np.float64)
-    rng = np.random.default_rng(5)
-    directions = [grad / np.linalg.norm(grad)] + [
-        d / np.linalg.norm(d) for d in rng.normal(size=(2, space.size))
-    ]
-    # Small enough to stay off the speed limits' kinks, large enough for float32 (noise ~1e-4 here).
     h = 3e-3
-    for u in directions:
-        step = jnp.asarray(h * u, jnp.float32)
-        fd = (float(vg(raw0 + step)[0]) - float(vg(raw0 - step)[0])) / (2 * h)
-        assert abs(fd - grad @ u) <= 0.15 * np.linalg.norm(grad), (fd, grad @ u)
+    fd = np.zeros(space.size)
+    for i in range(space.size):
+        e = jnp.zeros(space.size, jnp.float32).at[i].set(h)
+        fd[i] = (float(vg(raw0 + e)[0][0]) - float(vg(raw0 - e)[0][0])) / (2 * h)
+    assert np.linalg.norm(fd) > 0.03
+
+    def error(g):
+        return np.linalg.norm(g - fd) / np.linalg.norm(fd)
+
+    # The check refuses a gradient 20% off, in size or in direction.
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=space.size)
+    q -= (q @ grad) / (grad @ grad) * grad
+    q *= 0.2 * np.linalg.norm(grad) / np.linalg.norm(q)
+    print(f"error: {error(grad):.3f}, 0.8 g: {error(0.8 * grad):.3f}, g + q: {error(grad + q):.3f}")  # -rP
+    assert error(grad) <= FLOAT32_TOL, error(grad)
+    assert error(0.8 * grad) > FLOAT32_TOL
+    assert error(grad + q) > FLOAT32_TOL
 
 
 # ---------------------------------------------------------------------------------------------
