@@ -82,6 +82,38 @@ def _non_negative_float(text: str) -> float:
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add the ``tune`` command to the ``turnpoint`` subparsers; returns its parser."""
     p = subparsers.add_parser("tune", help="tune the gains on training worlds (gradient, CMA-ES, random)")
+    _add_run_options(p)
+    _add_start_options(p)
+    _add_gradient_options(p)
+    _add_zeroth_order_options(p)
+    _add_line_search_options(p)
+    _add_objective_options(p)
+    p.add_argument(
+        "--population",
+        type=positive_int_up_to(MAX_POPULATION),
+        default=_DEFAULTS.population,
+        metavar="P",
+        help=f"cmaes/random: candidates per step ({_DEFAULTS.population}; <= {MAX_POPULATION:,})",
+    )
+    p.add_argument(
+        "--val-every",
+        type=positive_int,
+        default=_DEFAULTS.val_every,
+        metavar="K",
+        help=f"validate every K steps ({_DEFAULTS.val_every})",
+    )
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: on a terminal)",
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """The worlds, the method, the length of the run, its folder, minibatch, seed and horizon."""
     p.add_argument(
         "--train", nargs="+", required=True, metavar="SPEC", help="training worlds (any world argument)"
     )
@@ -116,6 +148,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="S",
         help="horizon of the tuning rollouts [s] (default: the worlds' own, 90 s or BARN's 100 s)",
     )
+
+
+def _add_start_options(p: argparse.ArgumentParser) -> None:
+    """Where the tuning starts: the gains, the robot and the benchmark data."""
     p.add_argument(
         "--gains", default="paper-dm", metavar="START", help="start gains: preset or file (paper-dm)"
     )
@@ -129,6 +165,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "robot (BARN's) keep it",
     )
     p.add_argument("--data", metavar="DIR", help="benchmark data folder for barn: and movingai:")
+
+
+def _add_gradient_options(p: argparse.ArgumentParser) -> None:
+    """The gradient method's step: its rate, smoothing, backward pass and estimate."""
     p.add_argument(
         "--lr", type=_positive_float, default=_DEFAULTS.lr, help=f"grad: Adam peak rate ({_DEFAULTS.lr:g})"
     )
@@ -163,6 +203,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "(antithetic Gaussian differences) or blend (their alpha-order, inverse-variance blend; "
         f"optimise/estimators.py) (default: {_DEFAULTS.estimator})",
     )
+
+
+def _add_zeroth_order_options(p: argparse.ArgumentParser) -> None:
+    """The zeroth-order estimate of the gradient method (``--estimator zeroth`` or ``blend``)."""
     p.add_argument(
         "--zo-samples",
         type=positive_int_up_to(MAX_POPULATION),
@@ -185,6 +229,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="grad, zeroth and blend: the antithetic differences as they are (none) or as signed ranks "
         f"of their sizes, so that no single world's flip outweighs the rest ({_DEFAULTS.zo_shaping})",
     )
+
+
+def _add_line_search_options(p: argparse.ArgumentParser) -> None:
+    """The gradient method's line search along Adam's update."""
     p.add_argument(
         "--line-search",
         type=_line_search,
@@ -208,6 +256,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="grad, line search: estimate the direction on the first half of each minibatch and choose "
         "the length on the other half (--batch counts both)",
     )
+
+
+def _add_objective_options(p: argparse.ArgumentParser) -> None:
+    """The training objective: noise draws per world and the smoothness term."""
     p.add_argument(
         "--noise-samples",
         type=positive_int_up_to(MAX_POPULATION),
@@ -225,28 +277,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "change of the angular speed (0: time only; the validation that keeps the best counts time) "
         "(default: 0)",
     )
-    p.add_argument(
-        "--population",
-        type=positive_int_up_to(MAX_POPULATION),
-        default=_DEFAULTS.population,
-        metavar="P",
-        help=f"cmaes/random: candidates per step ({_DEFAULTS.population}; <= {MAX_POPULATION:,})",
-    )
-    p.add_argument(
-        "--val-every",
-        type=positive_int,
-        default=_DEFAULTS.val_every,
-        metavar="K",
-        help=f"validate every K steps ({_DEFAULTS.val_every})",
-    )
-    p.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar (default: on a terminal)",
-    )
-    p.set_defaults(func=run)
-    return p
 
 
 class TuneError(ValueError):
@@ -326,13 +356,7 @@ def _robot_name(train, robot) -> str:
 
 
 def _run(args: argparse.Namespace, out: TextIO) -> int:
-    from optimise.data import SettingError, load_sets
-    from optimise.methods import RunSettings
-    from optimise.objective import SurrogateConfig
-    from optimise.params import BoundsError, from_gains, make_space
     from optimise.tune import RunError, Tuner
-    from turnpoint_jax.gains_io import load_gains
-    from turnpoint_jax.robots import load_robot
 
     _check_out(args.out)
     if args.steps is None and args.time_budget is None:
@@ -342,64 +366,9 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
             "--method cmaes needs evosax, an optional dependency: pip install 'turnpoint-jax[cmaes]'"
         )
     folder = Path(args.out) / args.method
-    start = load_gains(args.gains)
-    robot = None if args.robot is None else load_robot(args.robot)
-    if robot is not None:
-        _, note = robot.planner_scanner()
-        rd_note = None if args.tune_rd else robot.rd_note(float(start.RD), str(args.gains))
-        for line in (note, rd_note):
-            if line is not None:
-                print(f"turnpoint: warning: {line}", file=sys.stderr)
-    try:
-        train, val, cfg, start = load_sets(
-            args.train, args.val, data_dir=args.data, max_time=args.max_time, gains=start, robot=robot
-        )
-    except SettingError as e:
-        raise _cli_error(str(e)) from None
-    space = make_space(tune_rd=args.tune_rd, radius=cfg.robot.radius)
-    try:
-        raw0 = from_gains(start, space, source=args.gains)
-    except BoundsError as e:
-        raise _cli_error(str(e)) from None
-    if args.noise_samples > 1 and not cfg.noisy():
-        raise _cli_error(
-            f"--noise-samples {args.noise_samples}: the robot has no noise to draw (give --robot a file "
-            "with scanner.range_noise_m, command_noise_v_mps, command_noise_w_radps, pose_noise_m or "
-            "pose_noise_rad)"
-        )
-    if args.ls_split and (args.line_search == 0 or args.batch < 2):
-        raise _cli_error("--ls-split: needs --line-search N > 0 and --batch of at least 2 (a half for each)")
-    if args.decay > 1.0:
-        raise _cli_error(f"--decay: must be in (0, 1], got {args.decay:g}")
-    hyper = Hyper(
-        lr=args.lr,
-        smooth=args.smooth,
-        population=args.population,
-        val_every=args.val_every,
-        decay=args.decay,
-        state_clip=args.state_clip,
-        estimator=args.estimator,
-        zo_samples=args.zo_samples,
-        zo_sigma=args.zo_sigma,
-        zo_shaping=args.zo_shaping,
-        line_search=args.line_search,
-        ls_margin=args.ls_margin,
-        ls_split=args.ls_split,
-    )
-    settings = RunSettings(
-        method=args.method,
-        train=tuple(args.train),
-        val=tuple(args.val),
-        batch=args.batch,
-        seed=args.seed,
-        gains_name=str(args.gains),
-        start=start,
-        space=space,
-        cfg=cfg,
-        scfg=SurrogateConfig(noise_samples=args.noise_samples, smoothness_weight=args.smoothness),
-        hyper=hyper,
-        robot=_robot_name(train, robot),
-    )
+    train, val, cfg, start, space, raw0, robot = _load(args)
+    _check_with_worlds(args, cfg)
+    settings = _settings(args, train, cfg, start, space, robot)
     _prepare_folder(folder, resume=args.resume, force=args.force)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     print(
@@ -419,6 +388,92 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         )
     except RunError as e:
         raise _cli_error(str(e)) from None
+    _print_summary(args, summary, folder, out)
+    return 0
+
+
+def _load(args: argparse.Namespace):
+    """The start gains, the robot (warning about its scanner and R_D on stderr), the world sets, the
+    search space and the start point in it: ``(train, val, cfg, start, space, raw0, robot)``."""
+    from optimise.data import SettingError, load_sets
+    from optimise.params import BoundsError, from_gains, make_space
+    from turnpoint_jax.gains_io import load_gains
+    from turnpoint_jax.robots import load_robot
+
+    start = load_gains(args.gains)
+    robot = None if args.robot is None else load_robot(args.robot)
+    if robot is not None:
+        _, note = robot.planner_scanner()
+        rd_note = None if args.tune_rd else robot.rd_note(float(start.RD), str(args.gains))
+        for line in (note, rd_note):
+            if line is not None:
+                print(f"turnpoint: warning: {line}", file=sys.stderr)
+    try:
+        train, val, cfg, start = load_sets(
+            args.train, args.val, data_dir=args.data, max_time=args.max_time, gains=start, robot=robot
+        )
+    except SettingError as e:
+        raise _cli_error(str(e)) from None
+    space = make_space(tune_rd=args.tune_rd, radius=cfg.robot.radius)
+    try:
+        raw0 = from_gains(start, space, source=args.gains)
+    except BoundsError as e:
+        raise _cli_error(str(e)) from None
+    return train, val, cfg, start, space, raw0, robot
+
+
+def _check_with_worlds(args: argparse.Namespace, cfg) -> None:
+    """The option checks that need the run's configuration (its robot's noise) or come after it."""
+    if args.noise_samples > 1 and not cfg.noisy():
+        raise _cli_error(
+            f"--noise-samples {args.noise_samples}: the robot has no noise to draw (give --robot a file "
+            "with scanner.range_noise_m, command_noise_v_mps, command_noise_w_radps, pose_noise_m or "
+            "pose_noise_rad)"
+        )
+    if args.ls_split and (args.line_search == 0 or args.batch < 2):
+        raise _cli_error("--ls-split: needs --line-search N > 0 and --batch of at least 2 (a half for each)")
+    if args.decay > 1.0:
+        raise _cli_error(f"--decay: must be in (0, 1], got {args.decay:g}")
+
+
+def _settings(args: argparse.Namespace, train, cfg, start, space, robot):
+    """The run's ``RunSettings`` (what a ``--resume`` must match) from the options and what was loaded."""
+    from optimise.methods import RunSettings
+    from optimise.objective import SurrogateConfig
+
+    hyper = Hyper(
+        lr=args.lr,
+        smooth=args.smooth,
+        population=args.population,
+        val_every=args.val_every,
+        decay=args.decay,
+        state_clip=args.state_clip,
+        estimator=args.estimator,
+        zo_samples=args.zo_samples,
+        zo_sigma=args.zo_sigma,
+        zo_shaping=args.zo_shaping,
+        line_search=args.line_search,
+        ls_margin=args.ls_margin,
+        ls_split=args.ls_split,
+    )
+    return RunSettings(
+        method=args.method,
+        train=tuple(args.train),
+        val=tuple(args.val),
+        batch=args.batch,
+        seed=args.seed,
+        gains_name=str(args.gains),
+        start=start,
+        space=space,
+        cfg=cfg,
+        scfg=SurrogateConfig(noise_samples=args.noise_samples, smoothness_weight=args.smoothness),
+        hyper=hyper,
+        robot=_robot_name(train, robot),
+    )
+
+
+def _print_summary(args: argparse.Namespace, summary: dict, folder: Path, out: TextIO) -> None:
+    """The start and best validation figures, the tuned gains and the files written."""
     s, b = summary["start"], summary["best"]
     print(
         f"start gains ({args.gains}): validation time {s['time_s']:.2f} s, success {s['success']:.3f}, "
@@ -436,4 +491,3 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
         f"wrote {folder / 'gains.json'}, {folder / 'history.csv'}, {Path(args.out) / 'learning_curve.png'}",
         file=out,
     )
-    return 0

@@ -136,7 +136,10 @@ def test_plot_rollout_keeps_the_old_file_when_saving_fails(rollout_data, tmp_pat
 
 @pytest.mark.parametrize("name", ["fig.xyz", "fig"], ids=["unknown-suffix", "no-suffix"])
 def test_unsupported_format_is_refused_before_drawing(name, tmp_path, monkeypatch):
-    monkeypatch.setattr(plotting, "rollout_figure", lambda *a, **k: pytest.fail("drew the figure"))
+    # plot_rollout calls the rollout_figure of its own module.
+    monkeypatch.setattr(
+        "turnpoint_jax.plotting.rollout.rollout_figure", lambda *a, **k: pytest.fail("drew the figure")
+    )
     with pytest.raises(ValueError, match="unsupported image type"):
         plotting.plot_rollout(disc_room(), None, None, CFG, None, tmp_path / name)
     assert list(tmp_path.iterdir()) == []

@@ -324,53 +324,16 @@ def _animation(
     )
     longest = max(len(t.t) for t in tracks.values())
     states = frame_indices(longest, frames)
-    world = padded_world(spec)
-    scan_cfg = cfg.replace(range_noise_std=0.0, record=False)
-    scans = {}
-    for label, tr in tracks.items():
-        poses = tr.pose[np.minimum(states, len(tr.t) - 1)]
-        if scan:
-            # Padded to a multiple of 32 poses, so that animations of other lengths share the compiled scan.
-            padded = np.concatenate([poses, np.repeat(poses[-1:], -len(poses) % 32, axis=0)])
-            pts, hit = _scans(jnp.asarray(padded, jnp.float32), world, scan_cfg)
-            scans[label] = (np.asarray(pts, np.float64)[: len(poses)], np.asarray(hit, bool)[: len(poses)])
-        else:
-            scans[label] = (np.zeros((len(states), 1, 2)), np.zeros((len(states), 1), bool))
+    scans = _frame_scans(spec, tracks, cfg, states, scan=scan)
 
     with rc_context(STYLE):
         n = len(labels)
-        x0, y0, x1, y1 = spec.bounds
-        aspect = (y1 - y0) / max(x1 - x0, 1e-9)
-        if side_by_side_speed:
-            fig = Figure(figsize=(10.0, 4.8), layout="constrained")
-            grid = fig.add_gridspec(1, 2, width_ratios=[1.7, 1.0])
-            map_axes = [fig.add_subplot(grid[0, 0])]
-            speed_ax = fig.add_subplot(grid[0, 1])
-        else:
-            width = min(4.6 * n, 16.0)
-            fig = Figure(figsize=(width, width / n * aspect + 2.6), layout="constrained")
-            grid = fig.add_gridspec(2, n, height_ratios=[max(aspect, 0.4) * 3.0, 1.2])
-            map_axes = [fig.add_subplot(grid[0, j]) for j in range(n)]
-            speed_ax = fig.add_subplot(grid[1, :])
-        FigureCanvasAgg(fig)
+        fig, map_axes, speed_ax = _layout(spec, n, side_by_side_speed=side_by_side_speed)
         panels = [
             _map_panel(ax, spec, tracks[label], scans[label], cfg, rd, vmax, label if n > 1 else spec.name)
             for ax, label in zip(map_axes, labels, strict=True)
         ]
-        for j, label in enumerate(labels):
-            tr = tracks[label]
-            speed_ax.plot(tr.t, tr.v, color=PALETTE[j % len(PALETTE)], linewidth=1.4, label=label)
-        speed_ax.axhline(vmax, color=BLACK, linestyle=":", linewidth=1.0)
-        cursor = speed_ax.axvline(0.0, color=BLACK, linewidth=0.8)
-        t_end = max(float(t.t[-1]) for t in tracks.values())
-        speed_ax.set_xlim(0.0, max(t_end, cfg.robot.dt))
-        speed_ax.set_ylim(0.0, 1.15 * vmax)
-        speed_ax.set_xlabel("time t [s]")
-        speed_ax.set_ylabel("speed v [m/s]")
-        speed_ax.grid(True, alpha=0.3)
-        handles = [Line2D([], [], color=PALETTE[j % len(PALETTE)], label=lab) for j, lab in enumerate(labels)]
-        handles.append(Line2D([], [], color=BLACK, linestyle=":", label=f"Vmax = {vmax:g} m/s"))
-        speed_ax.legend(handles=handles, loc="lower right", fontsize=7, ncol=min(len(handles), 4))
+        cursor = _speed_panel(speed_ax, tracks, cfg, vmax)
         map_axes[0].legend(
             handles=[
                 Line2D([], [], color=GREEN, marker=".", linestyle="none", label="scan"),
@@ -395,6 +358,64 @@ def _animation(
     update(0)
     moving = [cursor] + [artist for _, artists in panels for artist in artists]
     return RolloutAnimation(figure=fig, num_frames=len(states), update=update, animated=moving)
+
+
+def _frame_scans(spec: WorldSpec, tracks: Mapping[str, Track], cfg: SimConfig, states, *, scan: bool) -> dict:
+    """``{label: (points (F, K, 2) [m], hit (F, K) bool)}``: each track's noise-free scan at the pose of
+    every frame's state (``states`` (F,)); one empty beam per frame without ``scan``."""
+    world = padded_world(spec)
+    scan_cfg = cfg.replace(range_noise_std=0.0, record=False)
+    scans = {}
+    for label, tr in tracks.items():
+        poses = tr.pose[np.minimum(states, len(tr.t) - 1)]
+        if scan:
+            # Padded to a multiple of 32 poses, so that animations of other lengths share the compiled scan.
+            padded = np.concatenate([poses, np.repeat(poses[-1:], -len(poses) % 32, axis=0)])
+            pts, hit = _scans(jnp.asarray(padded, jnp.float32), world, scan_cfg)
+            scans[label] = (np.asarray(pts, np.float64)[: len(poses)], np.asarray(hit, bool)[: len(poses)])
+        else:
+            scans[label] = (np.zeros((len(states), 1, 2)), np.zeros((len(states), 1), bool))
+    return scans
+
+
+def _layout(spec: WorldSpec, n: int, *, side_by_side_speed: bool):
+    """The figure, its ``n`` map axes and the speed axes: the speed beside a single map, or below ``n``
+    maps side by side."""
+    x0, y0, x1, y1 = spec.bounds
+    aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+    if side_by_side_speed:
+        fig = Figure(figsize=(10.0, 4.8), layout="constrained")
+        grid = fig.add_gridspec(1, 2, width_ratios=[1.7, 1.0])
+        map_axes = [fig.add_subplot(grid[0, 0])]
+        speed_ax = fig.add_subplot(grid[0, 1])
+    else:
+        width = min(4.6 * n, 16.0)
+        fig = Figure(figsize=(width, width / n * aspect + 2.6), layout="constrained")
+        grid = fig.add_gridspec(2, n, height_ratios=[max(aspect, 0.4) * 3.0, 1.2])
+        map_axes = [fig.add_subplot(grid[0, j]) for j in range(n)]
+        speed_ax = fig.add_subplot(grid[1, :])
+    FigureCanvasAgg(fig)
+    return fig, map_axes, speed_ax
+
+
+def _speed_panel(speed_ax, tracks: Mapping[str, Track], cfg: SimConfig, vmax: float):
+    """Every track's speed against time with Vmax; returns the cursor line that marks a frame's time."""
+    labels = list(tracks)
+    for j, label in enumerate(labels):
+        tr = tracks[label]
+        speed_ax.plot(tr.t, tr.v, color=PALETTE[j % len(PALETTE)], linewidth=1.4, label=label)
+    speed_ax.axhline(vmax, color=BLACK, linestyle=":", linewidth=1.0)
+    cursor = speed_ax.axvline(0.0, color=BLACK, linewidth=0.8)
+    t_end = max(float(t.t[-1]) for t in tracks.values())
+    speed_ax.set_xlim(0.0, max(t_end, cfg.robot.dt))
+    speed_ax.set_ylim(0.0, 1.15 * vmax)
+    speed_ax.set_xlabel("time t [s]")
+    speed_ax.set_ylabel("speed v [m/s]")
+    speed_ax.grid(True, alpha=0.3)
+    handles = [Line2D([], [], color=PALETTE[j % len(PALETTE)], label=lab) for j, lab in enumerate(labels)]
+    handles.append(Line2D([], [], color=BLACK, linestyle=":", label=f"Vmax = {vmax:g} m/s"))
+    speed_ax.legend(handles=handles, loc="lower right", fontsize=7, ncol=min(len(handles), 4))
+    return cursor
 
 
 def rollout_animation(

@@ -172,8 +172,34 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
       log: called with a line of progress before each measurement.
     """
     mesh = world_mesh()
-    # One configuration serves the step, the early exit and the planners: ``advance`` runs ``steps`` steps
-    # per call, and a horizon of at least 40 s keeps every step figure free of time-outs.
+    cfg, gains, opts = _bench_config(opts)
+    specs = box_worlds(opts.worlds, opts.boxes, opts.seed)
+    host_worlds = jax.tree.map(np.asarray, pack_worlds(specs))
+    segments = int(host_worlds.segments.shape[1])
+    n = opts.worlds
+    worlds = shard_batch(host_worlds, mesh)
+    keys = shard_batch(default_keys(n), mesh)
+    report = _report_head(opts, host_worlds, worlds)
+
+    log(f"raycast: {n} worlds x {opts.beams} beams x {segments} segments")
+    report["raycast"] = _raycast_figures(worlds, cfg, n, opts, report)
+    scans = n / report["raycast"]["seconds"]
+
+    # The full step: ``steps`` steps of every world from its start (what ``evaluate`` runs per chunk).
+    log(f"step: {n} worlds x {opts.steps} steps")
+    report["step"] = _step_figures(worlds, keys, gains, cfg, n, opts, report, scans, cfg.planner)
+    report["memory"] = {"peak_rss_mb_after_step": _peak_rss_mb()}
+    _optional_figures(specs, host_worlds, worlds, keys, gains, cfg, opts, mesh, report, scans, log)
+    report["memory"]["peak_rss_mb"] = _peak_rss_mb()
+    report["memory"]["devices"] = _device_memory()
+    return report
+
+
+def _bench_config(opts: BenchOptions) -> tuple[SimConfig, Gains, BenchOptions]:
+    """The one configuration of the step, the early exit and the planners, the gains, and ``opts`` with
+    the beams of ``opts.robot`` where it names one."""
+    # ``advance`` runs ``steps`` steps per call, and a horizon of at least 40 s keeps every step figure
+    # free of time-outs.
     chunk_s = opts.steps * SimConfig().robot.dt
     cfg = SimConfig.create(
         num_beams=opts.beams, chunk_steps=opts.steps, max_time=chunk_s * -(-40.0 // chunk_s)
@@ -182,18 +208,17 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     if opts.robot is not None:
         cfg, gains = opts.robot.apply(cfg, gains)
         opts = dataclasses.replace(opts, beams=cfg.scanner.num_beams)
-    specs = box_worlds(opts.worlds, opts.boxes, opts.seed)
-    host_worlds = jax.tree.map(np.asarray, pack_worlds(specs))
-    segments = int(host_worlds.segments.shape[1])
-    n = opts.worlds
-    worlds = shard_batch(host_worlds, mesh)
-    keys = shard_batch(default_keys(n), mesh)
-    report: dict[str, Any] = {
+    return cfg, gains, opts
+
+
+def _report_head(opts: BenchOptions, host_worlds: World, worlds: World) -> dict[str, Any]:
+    """The report's sizes, devices, machine and compilation cache; ``compile_s`` still empty."""
+    return {
         "sizes": {
-            "worlds": n,
+            "worlds": opts.worlds,
             "steps": opts.steps,
             "beams": opts.beams,
-            "segments": segments,
+            "segments": int(host_worlds.segments.shape[1]),
             "circles": int(host_worlds.circles.shape[1]),
             "repeats": opts.repeats,
             "raycast_repeats": RAYCAST_REPEATS * opts.repeats,
@@ -208,24 +233,26 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
         "compile_s": {},
     }
 
-    # Raycast alone, at every world's start pose.
-    log(f"raycast: {n} worlds x {opts.beams} beams x {segments} segments")
+
+def _raycast_figures(worlds: World, cfg: SimConfig, n: int, opts: BenchOptions, report) -> dict[str, Any]:
+    """Raycast alone, at every world's start pose."""
+    segments = report["sizes"]["segments"]
     scan = jax.jit(jax.vmap(lambda p, w: raycast(p, w, cfg)))
     first, t_scan, _ = best_of(lambda: scan(worlds.start, worlds), RAYCAST_REPEATS * opts.repeats)
     report["compile_s"]["raycast"] = _round(first - t_scan, 2)
     scans = n / t_scan
-    report["raycast"] = {
+    return {
         "seconds": t_scan,
         "scans_per_s": _round(scans),
         "ray_hits_per_s": _round(scans * opts.beams, 0),
         "ray_segment_tests_per_s": _round(scans * opts.beams * segments, 0),
     }
 
-    # The full step: ``steps`` steps of every world from its start (what ``evaluate`` runs per chunk).
-    log(f"step: {n} worlds x {opts.steps} steps")
-    report["step"] = _step_figures(worlds, keys, gains, cfg, n, opts, report, scans, cfg.planner)
-    report["memory"] = {"peak_rss_mb_after_step": _peak_rss_mb()}
 
+def _optional_figures(specs, host_worlds, worlds, keys, gains, cfg, opts, mesh, report, scans, log) -> None:
+    """The measurements that ``opts.skip`` can leave out: the early exit, the gradient, the numpy
+    reference, the other planners and the pipeline."""
+    n = opts.worlds
     skipped = {"skipped": True}
     if "early-exit" in opts.skip:
         report["early_exit"] = skipped
@@ -258,10 +285,6 @@ def run_benchmark(opts: BenchOptions, *, log: Callable[[str], None] = lambda _: 
     else:
         log(f"pipeline: evaluate of the {n} worlds, {opts.steps} steps each")
         report["pipeline"] = _pipeline(specs, gains, cfg, opts, report)
-
-    report["memory"]["peak_rss_mb"] = _peak_rss_mb()
-    report["memory"]["devices"] = _device_memory()
-    return report
 
 
 def _step_figures(worlds, keys, params, cfg, n, opts, report, scans, name) -> dict[str, Any]:
@@ -465,6 +488,11 @@ def _numpy_figures(host_worlds, gains: Gains, cfg: SimConfig, opts: BenchOptions
 
 def format_report(report: dict[str, Any]) -> str:
     """The report as the lines ``turnpoint bench`` prints."""
+    return "\n".join(_table_lines(report) + _planner_lines(report) + _measurement_lines(report))
+
+
+def _table_lines(report: dict[str, Any]) -> list[str]:
+    """The devices, the batch, and the raycast and step figures of JAX beside numpy's."""
     s, d = report["sizes"], report["devices"]
     lines = [
         f"devices: {d['count']} x {d['kind']} ({d['description']}), {report['machine']['cpu_count']} CPUs, "
@@ -517,6 +545,12 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"step cost / raycast cost: {npy['step']['step_over_raycast']:.2f} (numpy)")
     else:
         lines.append(f"numpy: {npy['note']}")
+    return lines
+
+
+def _planner_lines(report: dict[str, Any]) -> list[str]:
+    """One line per planner measured besides the main step's."""
+    lines = []
     for name, p in report["planners"].items():
         if name == report["step"]["planner"]:
             continue
@@ -527,6 +561,12 @@ def format_report(report: dict[str, Any]) -> str:
             )
         else:
             lines.append(f"planner {name}: {p['note']}")
+    return lines
+
+
+def _measurement_lines(report: dict[str, Any]) -> list[str]:
+    """The early exit, the pipeline, the gradient and the peak memory."""
+    lines = []
     e = report["early_exit"]
     if not e.get("skipped"):
         lines.append(
@@ -555,7 +595,7 @@ def format_report(report: dict[str, Any]) -> str:
     for x in m.get("devices") or []:
         line += f"; device {x['id']}: {x.get('peak_bytes_in_use', 0) / 2**20:,.0f} MB peak"
     lines.append(line)
-    return "\n".join(lines)
+    return lines
 
 
 def parse_names(values: Sequence[str], known: Sequence[str], what: str) -> tuple[str, ...]:

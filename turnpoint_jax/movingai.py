@@ -171,9 +171,7 @@ def grid_to_segments(
         within a segment), then vertical runs (left to right, then top to bottom; y ascending within a
         segment), in the frame x = column * mpc, y = (H - row) * mpc.
     """
-    mpc = float(metres_per_cell)
-    if not (math.isfinite(mpc) and mpc > 0.0):
-        raise ValueError(f"metres_per_cell must be a finite number > 0, got {metres_per_cell!r}")
+    mpc = _check_metres_per_cell(metres_per_cell)
     horizontal, vertical = cell_edges(blocked, border=border)
     height = horizontal.shape[0] - 1
     i, c0, c1 = _runs(horizontal)
@@ -317,35 +315,12 @@ def load_movingai(
         WorldError: a malformed map or scenario file; a scenario whose width x height differs from the
             map's, or whose start or goal is a blocked cell (naming the scenario file and line).
     """
-    mpc = float(metres_per_cell)
-    if not (math.isfinite(mpc) and mpc > 0.0):
-        raise ValueError(f"metres_per_cell must be a finite number > 0, got {metres_per_cell!r}")
-    for name, value, allow_none in (("first", first, False), ("count", count, True)):
-        if value is None and allow_none:
-            continue
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-            raise ValueError(f"{name} must be an int >= 0{' or None' if allow_none else ''}, got {value!r}")
-    radius = mpc if goal_radius is None else float(goal_radius)
-    if not (math.isfinite(radius) and radius > 0.0):
-        raise ValueError(f"goal_radius must be a finite number > 0, got {goal_radius!r}")
-
+    mpc, radius = _check_options(metres_per_cell, count, first, goal_radius)
     map_path = Path(map_path)
     scen_path = Path(f"{map_path}.scen") if scen_path is None else Path(scen_path)
     blocked = load_movingai_map(map_path)
     height, width = blocked.shape
-    if max(width, height) * mpc > COORDINATE_LIMIT:
-        raise WorldError(
-            str(map_path),
-            "(metres per cell)",
-            f"a {width} x {height} map at {mpc:g} m per cell spans {max(width, height) * mpc:g} m, "
-            f"beyond the world limit of {COORDINATE_LIMIT:g} m (worlds run in float32): use a smaller mpc",
-        )
-    if mpc < MIN_METRES_PER_CELL:
-        raise WorldError(
-            str(map_path),
-            "(metres per cell)",
-            f"{mpc:g} m per cell is below {MIN_METRES_PER_CELL:g} m (float32 worlds): use a larger mpc",
-        )
+    _check_scale(map_path, width, height, mpc)
     scenarios = load_scenarios(scen_path)
     chosen = scenarios[first:] if count is None else scenarios[first : first + count]
 
@@ -364,43 +339,89 @@ def load_movingai(
         goal_radius=radius,
         source=str(scen_path),
     )
-    specs = []
-    for s in chosen:
-        where = f"line {s['line']}"
-        if (s["width"], s["height"]) != (width, height):
-            raise WorldError(
-                str(scen_path),
-                where,
-                f"scenario is for a {s['width']} x {s['height']} map, "
-                f"but {map_path.name} is {width} x {height}",
-            )
-        for what in ("start", "goal"):
-            x, y = s[what]
-            if blocked[y, x]:
-                raise WorldError(
-                    str(scen_path), where, f"{what} cell ({x}, {y}) is blocked in {map_path.name}"
-                )
-        sx, sy = cell_centre(*s["start"], height, mpc)
-        gx, gy = cell_centre(*s["goal"], height, mpc)
-        k = s["index"]
-        specs.append(
-            dataclasses.replace(
-                template,
-                name=f"{stem}_{k:04d}",
-                start=(sx, sy, math.atan2(gy - sy, gx - sx)),
-                goal=(gx, gy),
-                description=f"MovingAI {stem} scenario {k} (bucket {s['bucket']})",
-                meta={
-                    "suite": "movingai",
-                    "map": stem,
-                    "scenario_index": k,
-                    "bucket": s["bucket"],
-                    "start_cell": list(s["start"]),
-                    "goal_cell": list(s["goal"]),
-                    "metres_per_cell": mpc,
-                    "optimal_length_cells": s["optimal_length"],
-                    "optimal_length_m": s["optimal_length"] * mpc,
-                },
-            )
+    return [_scenario_world(template, s, blocked, map_path, scen_path, mpc) for s in chosen]
+
+
+def _check_metres_per_cell(metres_per_cell) -> float:
+    """[m] The cell size as a float; raises ValueError unless it is a finite number > 0."""
+    mpc = float(metres_per_cell)
+    if not (math.isfinite(mpc) and mpc > 0.0):
+        raise ValueError(f"metres_per_cell must be a finite number > 0, got {metres_per_cell!r}")
+    return mpc
+
+
+def _check_options(metres_per_cell, count, first, goal_radius) -> tuple[float, float]:
+    """``load_movingai``'s number options checked: (metres per cell, goal radius) [m]."""
+    mpc = _check_metres_per_cell(metres_per_cell)
+    for name, value, allow_none in (("first", first, False), ("count", count, True)):
+        if value is None and allow_none:
+            continue
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+            raise ValueError(f"{name} must be an int >= 0{' or None' if allow_none else ''}, got {value!r}")
+    radius = mpc if goal_radius is None else float(goal_radius)
+    if not (math.isfinite(radius) and radius > 0.0):
+        raise ValueError(f"goal_radius must be a finite number > 0, got {goal_radius!r}")
+    return mpc, radius
+
+
+def _check_scale(map_path: Path, width: int, height: int, mpc: float) -> None:
+    """Refuse a cell size that puts a ``width`` x ``height`` map beyond what float32 worlds hold (too
+    large or too fine)."""
+    if max(width, height) * mpc > COORDINATE_LIMIT:
+        raise WorldError(
+            str(map_path),
+            "(metres per cell)",
+            f"a {width} x {height} map at {mpc:g} m per cell spans {max(width, height) * mpc:g} m, "
+            f"beyond the world limit of {COORDINATE_LIMIT:g} m (worlds run in float32): use a smaller mpc",
         )
-    return specs
+    if mpc < MIN_METRES_PER_CELL:
+        raise WorldError(
+            str(map_path),
+            "(metres per cell)",
+            f"{mpc:g} m per cell is below {MIN_METRES_PER_CELL:g} m (float32 worlds): use a larger mpc",
+        )
+
+
+def _scenario_world(
+    template: WorldSpec, s: dict, blocked: np.ndarray, map_path: Path, scen_path: Path, mpc: float
+) -> WorldSpec:
+    """The world of scenario ``s`` (a ``load_scenarios`` dict) on the map ``blocked`` (H, W), made from
+    ``template`` (the map's bounds and walls).
+
+    Raises:
+        WorldError: the scenario is for another map size, or its start or goal cell is blocked.
+    """
+    height, width = blocked.shape
+    where = f"line {s['line']}"
+    if (s["width"], s["height"]) != (width, height):
+        raise WorldError(
+            str(scen_path),
+            where,
+            f"scenario is for a {s['width']} x {s['height']} map, but {map_path.name} is {width} x {height}",
+        )
+    for what in ("start", "goal"):
+        x, y = s[what]
+        if blocked[y, x]:
+            raise WorldError(str(scen_path), where, f"{what} cell ({x}, {y}) is blocked in {map_path.name}")
+    sx, sy = cell_centre(*s["start"], height, mpc)
+    gx, gy = cell_centre(*s["goal"], height, mpc)
+    k = s["index"]
+    stem = template.name
+    return dataclasses.replace(
+        template,
+        name=f"{stem}_{k:04d}",
+        start=(sx, sy, math.atan2(gy - sy, gx - sx)),
+        goal=(gx, gy),
+        description=f"MovingAI {stem} scenario {k} (bucket {s['bucket']})",
+        meta={
+            "suite": "movingai",
+            "map": stem,
+            "scenario_index": k,
+            "bucket": s["bucket"],
+            "start_cell": list(s["start"]),
+            "goal_cell": list(s["goal"]),
+            "metres_per_cell": mpc,
+            "optimal_length_cells": s["optimal_length"],
+            "optimal_length_m": s["optimal_length"] * mpc,
+        },
+    )

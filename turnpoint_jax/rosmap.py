@@ -265,27 +265,12 @@ def load_rosmap(
         ValueError: a bad ``count``, ``seed``, ``robot_radius``, ``margin``, ``min_dist``.
         WorldError: a bad YAML file, image or tasks file, or a task the robot cannot start or end.
     """
-    for name, value, lo in (("count", count, 1), ("seed", seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-            raise ValueError(f"{name} must be an int >= {lo}, got {value!r}")
-    for name, value in (("robot_radius", robot_radius), ("margin", margin), ("min_dist", min_dist)):
-        if not (math.isfinite(value) and value >= 0.0) or (name == "robot_radius" and value <= 0.0):
-            raise ValueError(f"{name} must be a finite number {'> 0' if name == 'robot_radius' else '>= 0'}")
+    _check_options(count, seed, robot_radius, margin, min_dist)
     yaml_path = Path(yaml_path)
     fields = read_map_yaml(yaml_path)
     free = read_free_cells(fields, yaml_path)
-    height, width = free.shape
     res, origin = fields["resolution"], fields["origin"]
-    corners = _place(
-        np.array([[0.0, 0.0], [width * res, 0.0], [0.0, height * res], [width * res, height * res]]), origin
-    )
-    lo, hi = corners.min(axis=0), corners.max(axis=0)
-    if np.max(np.abs(np.r_[lo, hi])) > COORDINATE_LIMIT:
-        raise _fail(
-            yaml_path,
-            "origin",
-            f"the map reaches beyond the world limit of {COORDINATE_LIMIT:g} m (float32 worlds)",
-        )
+    lo, hi = _extent(free, res, origin, yaml_path)
     walls = _place(grid_to_segments(~free, res, border=True), origin)
     walls.flags.writeable = False
     if tasks is None:
@@ -294,12 +279,7 @@ def load_rosmap(
         task_meta: Any = {"count": count, "seed": seed}
     else:
         tasks_path = Path(tasks)
-        clearance = clearance_cells(free)
-        pairs = []
-        for k, (sx, sy, st, gx, gy) in enumerate(_read_tasks(tasks_path)):
-            for what, point in (("start", (sx, sy)), ("goal", (gx, gy))):
-                _check_point(point, what, k, free, clearance, fields, robot_radius, tasks_path)
-            pairs.append((np.array([sx, sy]), np.array([gx, gy]), float(st)))
+        pairs = _checked_tasks(tasks_path, free, fields, robot_radius)
         task_meta = str(tasks_path)
     circles = np.zeros((0, 3))
     circles.flags.writeable = False
@@ -331,3 +311,42 @@ def load_rosmap(
             )
         )
     return specs
+
+
+def _check_options(count, seed, robot_radius, margin, min_dist) -> None:
+    """``load_rosmap``'s number options; raises ValueError naming the first bad one."""
+    for name, value, lo in (("count", count, 1), ("seed", seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+            raise ValueError(f"{name} must be an int >= {lo}, got {value!r}")
+    for name, value in (("robot_radius", robot_radius), ("margin", margin), ("min_dist", min_dist)):
+        if not (math.isfinite(value) and value >= 0.0) or (name == "robot_radius" and value <= 0.0):
+            raise ValueError(f"{name} must be a finite number {'> 0' if name == 'robot_radius' else '>= 0'}")
+
+
+def _extent(free: np.ndarray, res: float, origin, yaml_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """[m] The lower and upper corners of the map's box in the world frame, checked against the world
+    limit."""
+    height, width = free.shape
+    corners = _place(
+        np.array([[0.0, 0.0], [width * res, 0.0], [0.0, height * res], [width * res, height * res]]), origin
+    )
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    if np.max(np.abs(np.r_[lo, hi])) > COORDINATE_LIMIT:
+        raise _fail(
+            yaml_path,
+            "origin",
+            f"the map reaches beyond the world limit of {COORDINATE_LIMIT:g} m (float32 worlds)",
+        )
+    return lo, hi
+
+
+def _checked_tasks(tasks_path: Path, free: np.ndarray, fields: dict, robot_radius: float) -> list:
+    """The tasks of a tasks file as (start (2,), goal (2,), start heading) [m, m, rad], each start and
+    goal checked for the robot's room."""
+    clearance = clearance_cells(free)
+    pairs = []
+    for k, (sx, sy, st, gx, gy) in enumerate(_read_tasks(tasks_path)):
+        for what, point in (("start", (sx, sy)), ("goal", (gx, gy))):
+            _check_point(point, what, k, free, clearance, fields, robot_radius, tasks_path)
+        pairs.append((np.array([sx, sy]), np.array([gx, gy]), float(st)))
+    return pairs

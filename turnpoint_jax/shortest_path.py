@@ -454,7 +454,50 @@ def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPa
     g, start, goal, problem = _prepare(spec, radius)
     if problem:
         return ShortestPath(math.inf, np.zeros((0, 2)), False, problem)
+    arcs = _free_arcs(g)
+    graph = _visibility_graph(start, goal, arcs, _free_tangents(start, goal, arcs, g), g)
+    length, path_edges = _dijkstra(len(graph.node_xy), graph.u, graph.v, graph.w, 0, 1)
+    if math.isinf(length):
+        reason = f"no collision-free path from start to goal for a disc of radius {g.r:g} m"
+        return ShortestPath(math.inf, np.zeros((0, 2)), False, reason)
+    return ShortestPath(float(length), _polyline(path_edges, graph, arcs, start, goal), True, "")
 
+
+class _Arcs(NamedTuple):
+    """The arc circles that are not wholly blocked, and their pieces (step 2 of the module docstring)."""
+
+    centres: np.ndarray  # (Q, 2) [m]
+    radii: np.ndarray  # (Q,) [m]
+    cuts: list  # Q arrays (n_q,) [rad]: the pieces' start angles (``_free_pieces``)
+    free: list  # Q arrays (n_q,) bool: which pieces are free
+    pieces: _Pieces  # the same pieces flattened, for ``_on_free_piece``
+
+
+class _Tangents(NamedTuple):
+    """Free tangent edges; their ends in the combined index: 0 start, 1 goal (points), 2 + q circle q."""
+
+    ci: np.ndarray  # (M,) int, the first end's circle
+    cj: np.ndarray  # (M,) int, the second end's circle
+    ti: np.ndarray  # (M, 2) [m] tangent point on the first
+    tj: np.ndarray  # (M, 2) [m] tangent point on the second
+    ai: np.ndarray  # (M,) [rad] angle of ti seen from its circle's centre
+    aj: np.ndarray  # (M,) [rad] angle of tj
+
+
+class _Graph(NamedTuple):
+    """The tangent visibility graph: nodes 0 start, 1 goal, then both ends of every tangent edge."""
+
+    node_xy: np.ndarray  # (N, 2) [m]
+    u: np.ndarray  # (E,) int, an edge's first node
+    v: np.ndarray  # (E,) int, its second node
+    w: np.ndarray  # (E,) [m] its length
+    circle: np.ndarray  # (E,) int, the arc circle of an arc edge; -1 for a straight edge
+    angle: np.ndarray  # (E,) [rad] an arc edge's start angle (at u)
+    sweep: np.ndarray  # (E,) [rad] its counter-clockwise sweep to v
+
+
+def _free_arcs(g: _Grown) -> _Arcs:
+    """Every arc circle cut into free and blocked pieces; the circles with no free piece dropped."""
     centres, radii = _arc_circles(g)
     cut_list, free_list = [], []
     for c, rho in zip(centres, radii, strict=True):
@@ -465,17 +508,20 @@ def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPa
     centres, radii = centres[useful], radii[useful]
     cut_list = [c for c, k in zip(cut_list, useful, strict=True) if k]
     free_list = [f for f, k in zip(free_list, useful, strict=True) if k]
-    n_circ = len(centres)
     sizes = np.array([len(c) for c in cut_list], int)
     pieces = _Pieces(
         keys=np.concatenate([q * _ANGLE_KEY + c for q, c in enumerate(cut_list)] + [np.zeros(0)]),
         free=np.concatenate(free_list + [np.zeros(0, bool)]),
         offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(int),
     )
+    return _Arcs(centres, radii, cut_list, free_list, pieces)
 
-    # Combined index: 0 start, 1 goal (points, radius 0), 2 + q arc circle q.
-    all_c = np.concatenate([start[None], goal[None], centres])
-    all_r = np.concatenate([[0.0, 0.0], radii])
+
+def _free_tangents(start: np.ndarray, goal: np.ndarray, arcs: _Arcs, g: _Grown) -> _Tangents:
+    """The common tangents of the start, the goal and the arc circles whose tangent points lie on free
+    pieces and whose segments enter no grown obstacle (steps 3-4); the start-goal segment is left out."""
+    all_c = np.concatenate([start[None], goal[None], arcs.centres])
+    all_r = np.concatenate([[0.0, 0.0], arcs.radii])
     i, j = np.triu_indices(len(all_c), 1)
     keep = ~((i == 0) & (j == 1))
     i, j = i[keep], j[keep]
@@ -484,11 +530,18 @@ def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPa
     ok = np.ones(len(pair), bool)
     for cq, aq in ((ci, ai), (cj, aj)):
         on_circle = cq >= 2
-        ok[on_circle] &= _on_free_piece(pieces, cq[on_circle] - 2, aq[on_circle])
+        ok[on_circle] &= _on_free_piece(arcs.pieces, cq[on_circle] - 2, aq[on_circle])
     ci, cj, ti, tj, ai, aj = ci[ok], cj[ok], ti[ok], tj[ok], ai[ok], aj[ok]
     ok = ~_segments_blocked(ti, tj, g)
-    ci, cj, ti, tj, ai, aj = ci[ok], cj[ok], ti[ok], tj[ok], ai[ok], aj[ok]
+    return _Tangents(ci[ok], cj[ok], ti[ok], tj[ok], ai[ok], aj[ok])
 
+
+def _visibility_graph(
+    start: np.ndarray, goal: np.ndarray, arcs: _Arcs, tangents: _Tangents, g: _Grown
+) -> _Graph:
+    """The graph of the tangent edges, the direct start-goal edge where it is free, and the free arc
+    edges between consecutive tangent points on each circle (step 4)."""
+    ci, cj, ti, tj, ai, aj = tangents
     # Nodes: 0 start, 1 goal, then both ends of every tangent edge (the point ends mapped to 0 and 1).
     m = len(ci)
     node_id_i = np.where(ci < 2, ci, 2 + np.arange(m))
@@ -512,40 +565,45 @@ def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPa
         e_sweep.append(np.zeros(1))
     nodes = np.nonzero(used)[0]
     nodes = nodes[np.lexsort((node_angle[nodes], node_circle[nodes]))]
-    bounds_at = np.searchsorted(node_circle[nodes], np.arange(n_circ + 1))
-    for q in range(n_circ):
+    bounds_at = np.searchsorted(node_circle[nodes], np.arange(len(arcs.centres) + 1))
+    for q in range(len(arcs.centres)):
         on_q = nodes[bounds_at[q] : bounds_at[q + 1]]
         if len(on_q) < 2:
             continue
-        first, sweep = _arc_edges(cut_list[q], free_list[q], node_angle[on_q])
+        first, sweep = _arc_edges(arcs.cuts[q], arcs.free[q], node_angle[on_q])
         eu.append(on_q[first])
         ev.append(on_q[(first + 1) % len(on_q)])
-        ew.append(radii[q] * sweep)
+        ew.append(arcs.radii[q] * sweep)
         e_circle.append(np.full(len(first), q))
         e_angle.append(node_angle[on_q[first]])
         e_sweep.append(sweep)
-    eu, ev, ew = np.concatenate(eu), np.concatenate(ev), np.concatenate(ew)
-    e_circle, e_angle, e_sweep = np.concatenate(e_circle), np.concatenate(e_angle), np.concatenate(e_sweep)
+    return _Graph(
+        node_xy,
+        *(np.concatenate(parts) for parts in (eu, ev, ew, e_circle, e_angle, e_sweep)),
+    )
 
-    length, path_edges = _dijkstra(len(node_xy), eu, ev, ew, 0, 1)
-    if math.isinf(length):
-        reason = f"no collision-free path from start to goal for a disc of radius {g.r:g} m"
-        return ShortestPath(math.inf, np.zeros((0, 2)), False, reason)
+
+def _polyline(
+    path_edges: list[int], graph: _Graph, arcs: _Arcs, start: np.ndarray, goal: np.ndarray
+) -> np.ndarray:
+    """(n, 2) [m] the path through ``path_edges`` from the start, arcs sampled (``_arc_samples``)."""
     pts, at = [start[None]], 0
     for e in path_edges:
-        forward = int(eu[e]) == at
-        at = int(ev[e]) if forward else int(eu[e])
-        q = int(e_circle[e])
+        forward = int(graph.u[e]) == at
+        at = int(graph.v[e]) if forward else int(graph.u[e])
+        q = int(graph.circle[e])
         if q < 0:
-            pts.append(node_xy[at][None])
-        elif forward:
-            pts.append(_arc_samples(centres[q], float(radii[q]), float(e_angle[e]), float(e_sweep[e])))
+            pts.append(graph.node_xy[at][None])
+            continue
+        centre, rho = arcs.centres[q], float(arcs.radii[q])
+        if forward:
+            pts.append(_arc_samples(centre, rho, float(graph.angle[e]), float(graph.sweep[e])))
         else:
-            a_end = float(e_angle[e] + e_sweep[e])
-            pts.append(_arc_samples(centres[q], float(radii[q]), a_end, -float(e_sweep[e])))
+            a_end = float(graph.angle[e] + graph.sweep[e])
+            pts.append(_arc_samples(centre, rho, a_end, -float(graph.sweep[e])))
     pts = np.concatenate(pts)
     pts[-1] = goal
-    return ShortestPath(float(length), pts, True, "")
+    return pts
 
 
 def shortest_path_length(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> float:

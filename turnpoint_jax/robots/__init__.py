@@ -230,41 +230,8 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
     Raises:
       RobotError: not an object, a missing, unknown or bad field (naming ``source`` and the field).
     """
-    if not isinstance(data, dict):
-        raise RobotError(source, "(file)", f"expected a JSON object, got {type(data).__name__}")
-    _unknown(source, "", data, _KEYS)
-    for key in ("name", *_NUMBERS, "scanner"):
-        if key not in data:
-            raise RobotError(source, key, "missing")
-    name = data["name"]
-    if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise RobotError(source, "name", f"expected 1 to 64 letters, digits, '.', '_' or '-', got {name!r}")
-    values = {k: _number(source, k, data[k], *_NUMBERS[k], _LIMITS.get(k)) for k in _NUMBERS}
-    v_min = data.get("v_min_mps", 0.0)
-    if isinstance(v_min, bool) or not isinstance(v_min, numbers.Real) or not math.isfinite(v_min):
-        raise RobotError(source, "v_min_mps", f"expected a finite number, got {v_min!r}")
-    if v_min > values["v_max_mps"]:
-        raise RobotError(
-            source, "v_min_mps", f"expected at most v_max_mps ({values['v_max_mps']:g}), got {v_min!r}"
-        )
-    text = {}
-    for key in _TEXT:
-        value = data.get(key, "" if key != "gains" else None)
-        if value is not None and not isinstance(value, str):
-            raise RobotError(source, key, f"expected a string, got {value!r}")
-        text[key] = value
-    scan = data["scanner"]
-    if not isinstance(scan, dict):
-        raise RobotError(source, "scanner", f"expected an object, got {scan!r}")
-    _unknown(source, "scanner.", scan, _SCANNER_KEYS)
-    for key in ("beams", "fov_deg", "max_range_m"):
-        if key not in scan:
-            raise RobotError(source, f"scanner.{key}", "missing")
-    beams = scan["beams"]
-    if isinstance(beams, bool) or not isinstance(beams, int) or not 2 <= beams <= _MAX_BEAMS:
-        raise RobotError(
-            source, "scanner.beams", f"expected a whole number from 2 to {_MAX_BEAMS}, got {beams!r}"
-        )
+    name, values, v_min, text = _profile_fields(data, source)
+    scan, beams = _scanner_object(data, source)
     noise = {
         field: _number(source, key, data.get(key, 0.0), 0.0, True, _LIMITS[key])
         for key, field in NOISE_KEYS.items()
@@ -307,6 +274,52 @@ def robot_from_dict(data: Any, source: str = "(robot)") -> RobotProfile:
         gains=text["gains"],
         read_fov_deg=read_fov,
     )
+
+
+def _profile_fields(data: Any, source: str) -> tuple[str, dict[str, float], Any, dict[str, str | None]]:
+    """The object's keys, its name, its limits, ``v_min_mps`` and its text fields, checked:
+    ``(name, {number key: value}, v_min, {text key: value})``."""
+    if not isinstance(data, dict):
+        raise RobotError(source, "(file)", f"expected a JSON object, got {type(data).__name__}")
+    _unknown(source, "", data, _KEYS)
+    for key in ("name", *_NUMBERS, "scanner"):
+        if key not in data:
+            raise RobotError(source, key, "missing")
+    name = data["name"]
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise RobotError(source, "name", f"expected 1 to 64 letters, digits, '.', '_' or '-', got {name!r}")
+    values = {k: _number(source, k, data[k], *_NUMBERS[k], _LIMITS.get(k)) for k in _NUMBERS}
+    v_min = data.get("v_min_mps", 0.0)
+    if isinstance(v_min, bool) or not isinstance(v_min, numbers.Real) or not math.isfinite(v_min):
+        raise RobotError(source, "v_min_mps", f"expected a finite number, got {v_min!r}")
+    if v_min > values["v_max_mps"]:
+        raise RobotError(
+            source, "v_min_mps", f"expected at most v_max_mps ({values['v_max_mps']:g}), got {v_min!r}"
+        )
+    text = {}
+    for key in _TEXT:
+        value = data.get(key, "" if key != "gains" else None)
+        if value is not None and not isinstance(value, str):
+            raise RobotError(source, key, f"expected a string, got {value!r}")
+        text[key] = value
+    return name, values, v_min, text
+
+
+def _scanner_object(data: dict, source: str) -> tuple[dict, int]:
+    """The ``scanner`` object, its keys checked, and its beam count."""
+    scan = data["scanner"]
+    if not isinstance(scan, dict):
+        raise RobotError(source, "scanner", f"expected an object, got {scan!r}")
+    _unknown(source, "scanner.", scan, _SCANNER_KEYS)
+    for key in ("beams", "fov_deg", "max_range_m"):
+        if key not in scan:
+            raise RobotError(source, f"scanner.{key}", "missing")
+    beams = scan["beams"]
+    if isinstance(beams, bool) or not isinstance(beams, int) or not 2 <= beams <= _MAX_BEAMS:
+        raise RobotError(
+            source, "scanner.beams", f"expected a whole number from 2 to {_MAX_BEAMS}, got {beams!r}"
+        )
+    return scan, beams
 
 
 def robot_names() -> list[str]:
