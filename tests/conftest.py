@@ -38,7 +38,10 @@ _OWN_CACHE: list[str] = []
 # changes, never which tests run.
 _LONGEST_FIRST = (
     "test_optimise.py",
+    "test_tuning_improves.py",
+    "test_tuner_gradient.py",
     "test_rollout.py",
+    "test_lyapunov_rollouts.py",
     "test_notebooks.py",
     "test_demo.py",
     "test_sharding.py",
