@@ -170,7 +170,17 @@ def _add_start_options(p: argparse.ArgumentParser) -> None:
 def _add_gradient_options(p: argparse.ArgumentParser) -> None:
     """The gradient method's step: its rate, smoothing, backward pass and estimate."""
     p.add_argument(
-        "--lr", type=_positive_float, default=_DEFAULTS.lr, help=f"grad: Adam peak rate ({_DEFAULTS.lr:g})"
+        "--lr",
+        type=_positive_float,
+        default=_DEFAULTS.lr,
+        help=f"grad: Adam's peak rate, or rprop's first step per coordinate ({_DEFAULTS.lr:g})",
+    )
+    p.add_argument(
+        "--optimizer",
+        choices=("adam", "rprop"),
+        default=_DEFAULTS.optimizer,
+        help="grad: the update: adam, or rprop (each coordinate's step grows while its sign holds and "
+        f"halves when it flips; optimise/gradient.py) (default: {_DEFAULTS.optimizer})",
     )
     p.add_argument(
         "--smooth",
@@ -452,6 +462,7 @@ def _settings(args: argparse.Namespace, train, cfg, start, space, robot):
         zo_samples=args.zo_samples,
         zo_sigma=args.zo_sigma,
         zo_shaping=args.zo_shaping,
+        optimizer=args.optimizer,
         line_search=args.line_search,
         ls_margin=args.ls_margin,
         ls_split=args.ls_split,

@@ -1,8 +1,16 @@
-"""The gradient tuner: Adam (optax) on a gradient estimate of the surrogate (``--method grad``).
+"""The gradient tuner: Adam or Rprop (optax) on a gradient estimate of the surrogate (``--method grad``).
 
 The pathwise estimate is each world's autodiff gradient through the rollout, damped in the backward pass
 and cut per world (``optimise.batches``); the zeroth-order and blended estimates come from
 ``optimise.estimators``.
+
+**Rprop** (``--optimizer rprop``; Adam by default). Adam scales each coordinate's step by its estimate's
+running size, so a step is about ``lr`` whatever the estimate's sign history; on a fast robot the gains
+that matter are several raw units from the start (``optimise/results/README.md``, section 5), and a
+noisy minibatch estimate sends Adam's fixed-length steps back and forth. Rprop keeps one step size per
+coordinate: it grows by 1.2 while the estimate's sign holds from one step to the next and halves when
+the sign flips, starting at ``lr`` (``RPROP_ETA``, ``RPROP_STEP_BOUNDS``). A coordinate whose sign is
+noise takes shrinking steps; one with a steady sign accelerates, up to 1 raw unit a step.
 
 **Line search** (``--line-search N``, off by default). On a fast robot the minibatch objective has no
 slope at the scale of one Adam step (``optimise/README.md``, "Gradient estimators on a fast robot"): a
@@ -36,6 +44,12 @@ from optimise.methods import Method, RunSettings, StepInfo
 
 #: The line search's centre length stays within these bounds (times Adam's step).
 SCALE_BOUNDS = (1.0 / 64.0, 64.0)
+
+#: Rprop (``--optimizer rprop``): a coordinate's step is multiplied by the second factor while the sign of
+#: its estimate holds from one step to the next and by the first when it flips (the flipped step is not
+#: taken: optax's iRprop-), within these bounds [raw units].
+RPROP_ETA = (0.5, 1.2)
+RPROP_STEP_BOUNDS = {"min_step_size": 1e-4, "max_step_size": 1.0}
 
 
 def line_search_lengths(scale: float, n: int) -> np.ndarray:
@@ -90,7 +104,11 @@ class GradientDescent(Method):
             transition_steps=h.half_life,
             decay_rate=0.5,
         )
-        self.opt = optax.chain(optax.clip_by_global_norm(h.global_clip), optax.adam(schedule))
+        if h.optimizer == "rprop":
+            inner = optax.rprop(h.lr, eta_minus=RPROP_ETA[0], eta_plus=RPROP_ETA[1], **RPROP_STEP_BOUNDS)
+        else:
+            inner = optax.adam(schedule)
+        self.opt = optax.chain(optax.clip_by_global_norm(h.global_clip), inner)
         self._update = jax.jit(self._updates)
 
     def _updates(self, raw, opt_state, grad):

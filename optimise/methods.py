@@ -24,7 +24,8 @@ RUN_FORMAT = 1  # the format of run.json
 class Hyper:
     """Method settings (saved in run.json and compared on resume)."""
 
-    lr: float = 0.05  # [raw units] Adam peak learning rate
+    lr: float = 0.05  # [raw units] Adam's peak learning rate; rprop: every coordinate's first step
+    optimizer: str = "adam"  # grad: adam, or rprop (per-coordinate steps grown while the sign holds)
     warmup: int = 5  # steps of linear warm-up
     half_life: int = 100  # steps: the learning rate halves every this many steps after warm-up
     global_clip: float = 10.0  # optax clip_by_global_norm of the aggregated gradient

@@ -10,7 +10,14 @@ import pytest
 
 from optimise.batches import population_losses
 from optimise.estimators import blend_weight, directional_check, estimate, mean_and_variance, signed_ranks
-from optimise.gradient import SCALE_BOUNDS, GradientDescent, line_search_lengths, next_scale, pick_length
+from optimise.gradient import (
+    RPROP_ETA,
+    SCALE_BOUNDS,
+    GradientDescent,
+    line_search_lengths,
+    next_scale,
+    pick_length,
+)
 from optimise.methods import Hyper, RunSettings
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
@@ -281,3 +288,45 @@ def test_a_split_step_takes_its_direction_from_one_half_and_its_length_from_the_
     np.testing.assert_allclose(method.params(new), candidates[expected], atol=1e-5)
     assert info.loss == pytest.approx(on_b[expected], rel=1e-6)
     assert info.loss <= on_b[0]  # never above standing still on world b
+
+
+def test_rprop_steps_grow_while_the_sign_holds_and_a_flip_skips():
+    """``--optimizer rprop``: the update of each coordinate, by hand, for estimates of steady sign and one
+    flip. optax's iRprop- applies each step's sign-step one step late: nothing moves on the first step;
+    then -lr sign(g), -1.2 lr sign(g), ...; a coordinate whose sign flips halves its step and moves
+    neither on that step nor on the next. The global clip (10) only scales the estimate: signs are kept."""
+    space = make_space()
+    settings = RunSettings(
+        method="grad",
+        train=("t",),
+        val=("v",),
+        batch=2,
+        seed=0,
+        gains_name="paper-dm",
+        start=Gains.paper_dm(),
+        space=space,
+        cfg=SimConfig(),
+        scfg=SurrogateConfig(),
+        hyper=Hyper(optimizer="rprop", lr=0.1),
+    )
+    method = GradientDescent(settings)
+    state = method.init(from_gains(Gains.paper_dm(), space))
+    raw, opt = np.asarray(state["raw"]), state["opt"]
+    g = np.linspace(-50.0, 50.0, space.size)  # a norm far above the clip
+    g[g == 0.0] = 1.0
+    flip = np.ones(space.size)
+    flip[0] = -1.0
+    lr, (down, up) = 0.1, RPROP_ETA
+    sign = np.sign(g)
+    expected = [
+        np.zeros(space.size),
+        -lr * sign,
+        -lr * up * sign,
+        np.where(flip < 0, 0.0, -lr * up**2 * sign),  # coordinate 0 flips here: it stays
+        np.where(flip < 0, 0.0, -lr * up**3 * sign),  # and stays once more
+        np.where(flip < 0, -lr * up**2 * down * sign, -lr * up**4 * sign),
+    ]
+    for k, estimate_k in enumerate([g, g, g, g * flip, g, g]):
+        update, opt = method._update(raw, opt, np.asarray(estimate_k, np.float32))
+        np.testing.assert_allclose(np.asarray(update), expected[k], rtol=1e-5, atol=1e-7, err_msg=f"step {k}")
+        raw = raw + np.asarray(update)
