@@ -13,16 +13,16 @@ from optimise.estimators import blend_weight, directional_check, estimate, mean_
 from optimise.gradient import (
     RPROP_ETA,
     SCALE_BOUNDS,
-    GradientDescent,
     line_search_lengths,
     next_scale,
     pick_length,
 )
-from optimise.methods import Hyper, RunSettings
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space
 from turnpoint_jax.types import Gains, SimConfig
 from turnpoint_jax.world import pack_worlds, world_from_dict
+
+from scenes import gradient_tuner
 
 
 def test_mean_and_variance_of_per_world_estimates():
@@ -223,20 +223,7 @@ def test_the_next_centre_follows_the_choice_and_stays_in_bounds():
 
 def _line_search_tuner(smooth, **hyper):
     """The gradient tuner (pathwise) on the smooth scene's two rooms, a minibatch of both."""
-    settings = RunSettings(
-        method="grad",
-        train=("smooth",),
-        val=("smooth",),
-        batch=2,
-        seed=0,
-        gains_name="paper-dm",
-        start=smooth["base"],
-        space=smooth["space"],
-        cfg=smooth["cfg"],
-        scfg=smooth["scfg"],
-        hyper=Hyper(**hyper),
-    )
-    return GradientDescent(settings)
+    return gradient_tuner(smooth["space"], smooth["cfg"], smooth["scfg"], start=smooth["base"], **hyper)
 
 
 def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_minibatch_loss(smooth):
@@ -296,20 +283,7 @@ def test_rprop_steps_grow_while_the_sign_holds_and_a_flip_skips():
     then -lr sign(g), -1.2 lr sign(g), ...; a coordinate whose sign flips halves its step and moves
     neither on that step nor on the next. The global clip (10) only scales the estimate: signs are kept."""
     space = make_space()
-    settings = RunSettings(
-        method="grad",
-        train=("t",),
-        val=("v",),
-        batch=2,
-        seed=0,
-        gains_name="paper-dm",
-        start=Gains.paper_dm(),
-        space=space,
-        cfg=SimConfig(),
-        scfg=SurrogateConfig(),
-        hyper=Hyper(optimizer="rprop", lr=0.1),
-    )
-    method = GradientDescent(settings)
+    method = gradient_tuner(space, SimConfig(), SurrogateConfig(), optimizer="rprop", lr=0.1)
     state = method.init(from_gains(Gains.paper_dm(), space))
     raw, opt = np.asarray(state["raw"]), state["opt"]
     g = np.linspace(-50.0, 50.0, space.size)  # a norm far above the clip

@@ -62,8 +62,7 @@ import pytest
 
 import optimise.gradient
 from optimise.batches import world_gradients
-from optimise.gradient import GradientDescent
-from optimise.methods import Hyper, RunSettings
+from optimise.methods import Hyper
 from optimise.objective import SurrogateConfig
 from optimise.params import from_gains, make_space, to_gains
 from turnpoint_jax.geometry import safe_norm
@@ -72,7 +71,7 @@ from turnpoint_jax.rollout import default_keys, init_state, step
 from turnpoint_jax.types import MODE_STRAIGHT, MODE_TURNING, Gains, SimConfig
 from turnpoint_jax.world import pack_worlds, world_from_dict
 
-from scenes import room
+from scenes import gradient_tuner, room
 
 # 2.5 s = 50 steps: one chunk of the surrogate's default 50 (one program to compile). A small scanner
 # and search budget keep the compilations short; the planner margins are the defaults the tuner runs.
@@ -435,20 +434,7 @@ def test_the_tuner_passes_hyper_damping_to_world_gradients(monkeypatch):
 
     monkeypatch.setattr(optimise.gradient, "world_gradients", spy)
     worlds = pack_worlds([world_from_dict(SCENES[n]) for n in ("turning", "arrival")])
-    settings = RunSettings(
-        method="grad",
-        train=("t",),
-        val=("t",),
-        batch=2,
-        seed=0,
-        gains_name="paper-dm",
-        start=Gains.paper_dm(),
-        space=SPACE,
-        cfg=CFG,
-        scfg=SCFG,
-        hyper=Hyper(),
-    )
-    tuner = GradientDescent(settings)
+    tuner = gradient_tuner(SPACE, CFG, SCFG)
     raw0 = from_gains(Gains.paper_dm(), SPACE)
     grad, _, rollouts = tuner._pathwise(tuner.init(raw0), jax.random.PRNGKey(0), worlds)
     np.testing.assert_array_equal(seen["damping"], np.asarray(DEFAULT, np.float32))
