@@ -95,6 +95,7 @@ def test_simconfig_flat_names_every_field_once():
         "fov",
         "max_range",
         "range_noise_std",
+        "segment_window",
         "radius",
         "w_max",
         "a_max",

@@ -113,3 +113,20 @@ def test_slots_per_device_split_the_suite_over_the_devices(worlds, chunk, device
 
     assert slots_per_device(worlds, chunk, devices) == expected
     assert slots_per_device(worlds, chunk, devices) * devices >= min(worlds, chunk * devices)
+
+
+def test_worlds_too_large_for_the_exact_shortest_path_are_left_unknown_and_said_once(monkeypatch):
+    """A world with more walls than ``shortest_path.MAX_WALLS`` (lowered to 7 here: each room has 8, its
+    bounds and its box) gets no shortest path, like ``--no-shortest``, with one warning naming the first;
+    the exact path itself refuses it in one line instead of building a graph that grows with the square
+    of its walls."""
+    from turnpoint_jax import shortest_path
+
+    monkeypatch.setattr(shortest_path, "MAX_WALLS", 7)
+    with pytest.raises(ValueError, match=r"r0: 8 walls, more than the 7 the exact shortest path takes"):
+        shortest_path.shortest_path(SPECS[0])
+    said = []
+    report, _ = evaluate([Suite("rooms", SPECS[:2])], GAINS, CFG, chunk=2, warn=said.append)
+    assert all("shortest_path_m" not in w and "path_ratio" not in w for w in report["worlds"])
+    assert len(said) == 1 and "walls: 8, more than the 7" in said[0] and "2 world(s)" in said[0], said
+    assert all(w["reached"] for w in report["worlds"])  # the rollouts themselves are unchanged

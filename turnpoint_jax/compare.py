@@ -65,7 +65,7 @@ def parse_planners(text: str) -> tuple[str, ...]:
 
 def shortest_lengths(suites: Sequence[Suite], cfg: SimConfig, params: NamedTuple) -> dict[int, float]:
     """[m] The true shortest path of every world (index into the suites' worlds), for its robot's disc."""
-    from turnpoint_jax.shortest_path import shortest_path_length
+    from turnpoint_jax.shortest_path import shortest_path_length, too_many_walls
 
     specs = [spec for suite in suites for spec in suite.specs]
     pool = shortest_path_pool(len(specs))
@@ -73,6 +73,7 @@ def shortest_lengths(suites: Sequence[Suite], cfg: SimConfig, params: NamedTuple
         futures = {
             i: pool.submit(shortest_path_length, spec, world_setting(spec, cfg, params)[0].robot.radius)
             for i, spec in enumerate(specs)
+            if not too_many_walls(spec)  # left unknown, as with --no-shortest
         }
         return {i: f.result() for i, f in futures.items()}
     finally:

@@ -226,6 +226,17 @@ def _journal_lengths(journal, futures: dict, *, wait: bool) -> None:
 _PROCESS_POOL_WORLDS = 256  # from this many worlds, shortest paths run in worker processes
 
 
+def large_worlds_note(specs) -> str:
+    """One line for worlds too large for the exact shortest path (``shortest_path.MAX_WALLS``)."""
+    from turnpoint_jax.shortest_path import MAX_WALLS
+
+    first = specs[0]
+    return (
+        f"{first.source}: walls: {len(first.segments())}, more than the {MAX_WALLS} the exact shortest path "
+        f"takes; no shortest path for {len(specs)} world(s) of that size, so no path or time ratios for them"
+    )
+
+
 def shortest_path_pool(n: int):
     """Workers for the shortest paths (host numpy work that runs beside the JAX rollouts).
 
@@ -329,13 +340,18 @@ def _evaluate(
     settings = {key: [i for i in idx if i in owned] for key, idx in settings.items()}
     futures = {}
     if pool is not None:
-        from turnpoint_jax.shortest_path import shortest_path_length
+        from turnpoint_jax.shortest_path import shortest_path_length, too_many_walls
 
+        large = []
         for key, idx in settings.items():
             radius = key[0].robot.radius
             for i in idx:
-                if (journal is None or i not in journal.lengths) and i not in (known or {}):
+                if too_many_walls(entries[i][1]):
+                    large.append(i)
+                elif (journal is None or i not in journal.lengths) and i not in (known or {}):
                     futures[i] = pool.submit(shortest_path_length, entries[i][1], radius)
+        if large and warn is not None:
+            warn(large_worlds_note([entries[i][1] for i in large]))
 
     bar = _Progress(len(owned), progress)
     results: dict[int, Result] = {}

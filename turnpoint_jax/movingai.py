@@ -185,6 +185,26 @@ def grid_to_segments(
     return np.concatenate([h_segs, v_segs], axis=0).astype(np.float64).reshape(-1, 2, 2)
 
 
+def spatial_order(segments: np.ndarray, tile: float = 1.0) -> np.ndarray:
+    """``segments`` (S, 2, 2) reordered so that consecutive segments lie near each other: sorted by the
+    Z-order (Morton) code of their midpoints on a grid of ``tile`` [m] (stable within a tile).
+
+    The raycast's segment window keeps or leaves blocks of consecutive segments by their bounding boxes
+    (``raycast.window``); in this order a block covers a few tiles instead of a strip across the map.
+    The set of segments is unchanged, and so is every scan and collision test (a minimum over them).
+    """
+    segments = np.asarray(segments)
+    if len(segments) == 0:
+        return segments
+    mid = segments.mean(axis=1)
+    cells = np.floor((mid - mid.min(axis=0)) / tile).astype(np.uint64)
+    code = np.zeros(len(segments), np.uint64)
+    for bit in range(32):
+        for axis in (0, 1):
+            code |= ((cells[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(2 * bit + axis)
+    return segments[np.argsort(code, kind="stable")]
+
+
 def _int_field(value: str, name: str, source: str, line: int, minimum: int) -> int:
     try:
         n = int(value)
@@ -324,7 +344,7 @@ def load_movingai(
     scenarios = load_scenarios(scen_path)
     chosen = scenarios[first:] if count is None else scenarios[first : first + count]
 
-    walls = _frozen(grid_to_segments(blocked, mpc, border=False))
+    walls = _frozen(spatial_order(grid_to_segments(blocked, mpc, border=False)))
     circles = _frozen(np.zeros((0, 3)))
     bounds = (0.0, 0.0, width * mpc, height * mpc)
     stem = map_path.name.removesuffix(".map")

@@ -11,6 +11,18 @@ Ranges are differentiable in the pose and in the obstacles' coordinates, by thei
 obstacle, and the slope is that obstacle's closed form. Differentiating the min chain itself would make
 reverse mode keep (or recompute) a value per beam and obstacle and run a select per beam and obstacle
 backwards, more than the scan costs; the rule leaves a few (K,) rows per scan.
+
+The segment window. A map turned into walls (``movingai:``, ``rosmap:``) has tens of thousands of
+segments, and a scan against all of them costs beams x segments. A world whose segment capacity exceeds
+``cfg.scanner.segment_window`` (W, static) is scanned against at most W segments, those nearest the
+robot's scanner, chosen at each scan (``window``); smaller worlds, every generated and shipped one among
+them, are scanned whole, by the same program as before. The window changes nothing while at most W
+segments come within ``max_range`` of the scanner: a beam's return at t < max_range lies on a segment at
+most t away, so every segment a return can come from is in the window, and the minimum over the window is
+the minimum over all, bit for bit. With more segments in range the window is a disc around the scanner
+that holds at most W, and a beam whose return lies inside that disc is still exact; only a beam that
+leaves the disc can miss a segment outside it (``window_exact`` says whether a scan is affected). Circles
+are never windowed.
 """
 
 from __future__ import annotations
@@ -187,6 +199,80 @@ def _nearest_jvp(primals, tangents):
     return t, jnp.where(on_circ, dt_circ, dt_seg)
 
 
+def _segment_distance(ox: Array, oy: Array, segments: Array, valid: Array) -> Array:
+    """(S,) [m^2] squared distance from (ox, oy) to each segment, inf for an invalid one."""
+    a, e = segments[:, 0], segments[:, 1] - segments[:, 0]
+    wx, wy = ox - a[:, 0], oy - a[:, 1]
+    length2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+    u = jnp.clip((wx * e[:, 0] + wy * e[:, 1]) / jnp.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
+    rx, ry = wx - u * e[:, 0], wy - u * e[:, 1]
+    return jnp.where(valid, rx * rx + ry * ry, jnp.inf)
+
+
+#: Radii [fractions of max_range] the window tries, largest first: it keeps every block nearer than the
+#: largest that leaves at most W segments (a halving of the disc's area per step, down to 1/181).
+_WINDOW_RADII = tuple(2.0 ** (-j / 2.0) for j in range(16))
+_WINDOW_BLOCK = 64  # segments per block: the window keeps or leaves whole blocks of consecutive segments
+
+
+def _blocks(segments: Array, valid: Array) -> tuple[Array, Array, Array]:
+    """Segments padded to whole blocks, (B, _WINDOW_BLOCK, 2, 2) and (B, _WINDOW_BLOCK), and each block's
+    bounding box of its valid segments (B, 4): x_lo, y_lo, x_hi, y_hi (an empty block's is inverted)."""
+    pad = -segments.shape[0] % _WINDOW_BLOCK
+    segments = jnp.pad(segments, ((0, pad), (0, 0), (0, 0))).reshape(-1, _WINDOW_BLOCK, 2, 2)
+    valid = jnp.pad(valid, (0, pad)).reshape(-1, _WINDOW_BLOCK)
+    ends = segments.reshape(segments.shape[0], -1, 2)  # (B, 2 * _WINDOW_BLOCK, 2)
+    mask = jnp.repeat(valid, 2, axis=1)[..., None]
+    lo = jnp.min(jnp.where(mask, ends, jnp.inf), axis=1)
+    hi = jnp.max(jnp.where(mask, ends, -jnp.inf), axis=1)
+    return segments, valid, jnp.concatenate([lo, hi], axis=1)
+
+
+def window(pose: Array, world: World, cfg: SimConfig) -> tuple[Array, Array, Array]:
+    """The wall segments a scan from ``pose`` is taken against: (segments, valid, radius).
+
+    All of them (and ``radius`` = inf) when the world's segment capacity is at most
+    ``cfg.scanner.segment_window`` (W). Else the segments are taken in blocks of ``_WINDOW_BLOCK``
+    consecutive ones, and the window holds every block whose bounding box comes nearer to the scanner than
+    ``radius`` [m]: the largest of ``_WINDOW_RADII`` x max_range that leaves at most W segments (max_range
+    itself when the blocks that near hold at most W). Any segment left out is at least ``radius`` away.
+    The fewer blocks a disc meets, the larger that radius: the map loaders store their walls in spatial
+    order (``world.spatial_order``). The choice is an integer selection: no gradient flows through it,
+    only through the chosen segments' coordinates.
+    """
+    w, n = cfg.scanner.segment_window, world.segments.shape[0]
+    if n <= w:
+        return world.segments, world.segment_valid, jnp.asarray(jnp.inf, pose.dtype)
+    segments, valid, box = _blocks(world.segments, world.segment_valid)
+    box = jax.lax.stop_gradient(box)
+    gx = jnp.maximum(jnp.maximum(box[:, 0] - pose[0], pose[0] - box[:, 2]), 0.0)
+    gy = jnp.maximum(jnp.maximum(box[:, 1] - pose[1], pose[1] - box[:, 3]), 0.0)
+    d2 = jax.lax.stop_gradient(jnp.where(box[:, 0] <= box[:, 2], gx * gx + gy * gy, jnp.inf))  # (B,)
+    slots = max(w // _WINDOW_BLOCK, 1)
+    radii = cfg.scanner.max_range * jnp.asarray(_WINDOW_RADII, pose.dtype)
+    inside = jnp.sum(d2[None, :] < (radii * radii)[:, None], axis=1)  # (R,) blocks, falling with the radius
+    radius = jnp.max(jnp.where(inside <= slots, radii, 0.0))  # 0: even the smallest disc meets too many
+    near = d2 < radius * radius
+    (keep,) = jnp.nonzero(near, size=slots, fill_value=0)  # block indices, at most `slots` are near
+    kept = (jnp.arange(slots) < jnp.sum(near))[:, None]
+    return segments[keep].reshape(-1, 2, 2), (valid[keep] & kept).reshape(-1), radius
+
+
+def window_exact(pose: Array, world: World, cfg: SimConfig) -> Array:
+    """() bool: the scan from ``pose`` is that of every segment (module docstring, 'The segment window').
+
+    True when nothing was left out within ``max_range``, or when every beam's return in the window is no
+    farther than the window's radius (nearer than any segment left out).
+    """
+    segments, valid, radius = window(pose, world, cfg)
+    k = cfg.scanner.num_beams
+    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
+    dx, dy = jnp.cos(pose[2] + offsets), jnp.sin(pose[2] + offsets)
+    t = _nearest(pose[0], pose[1], dx, dy, segments, valid, world.circles, world.circle_valid)[:k]
+    reach = jnp.minimum(t, cfg.scanner.max_range)
+    return (radius >= cfg.scanner.max_range) | jnp.all(reach <= radius)
+
+
 def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None) -> Scan:
     """Scan of one robot in one world.
 
@@ -208,7 +294,8 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
     oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
     dx, dy = c * oc - s * os_, s * oc + c * os_  # (K',)
     ox, oy = pose[0], pose[1]
-    t = _nearest(ox, oy, dx, dy, world.segments, world.segment_valid, world.circles, world.circle_valid)
+    segments, segment_valid, _ = window(pose, world, cfg)
+    t = _nearest(ox, oy, dx, dy, segments, segment_valid, world.circles, world.circle_valid)
     t, dx, dy, offsets = t[:k], dx[:k], dy[:k], offsets[:k]
     hit = t < cfg.scanner.max_range
     ranges = jnp.where(hit, t, cfg.scanner.max_range)

@@ -45,7 +45,7 @@ from scipy import ndimage
 
 from turnpoint_jax.files import read_json_file
 from turnpoint_jax.generators import ROBOT_RADIUS
-from turnpoint_jax.movingai import grid_to_segments
+from turnpoint_jax.movingai import grid_to_segments, spatial_order
 from turnpoint_jax.world import COORDINATE_LIMIT, DEFAULT_GOAL_RADIUS, WorldError, WorldSpec
 
 REQUIRED_FIELDS = ("image", "resolution", "origin", "occupied_thresh", "free_thresh", "negate")
@@ -271,7 +271,7 @@ def load_rosmap(
     free = read_free_cells(fields, yaml_path)
     res, origin = fields["resolution"], fields["origin"]
     lo, hi = _extent(free, res, origin, yaml_path)
-    walls = _place(grid_to_segments(~free, res, border=True), origin)
+    walls = _place(spatial_order(grid_to_segments(~free, res, border=True)), origin)
     walls.flags.writeable = False
     if tasks is None:
         pairs = _draw_tasks(free, res, count, seed, robot_radius, margin, min_dist, yaml_path)

@@ -432,6 +432,17 @@ def _prepare(spec: WorldSpec, radius: float):
     return g, start, goal, _start_goal_problem(spec, g)
 
 
+#: Walls beyond which the exact path is not attempted: its visibility graph pairs every arc circle (one per
+#: wall end) with every other, so memory grows with the square of the walls (a 512 x 512 MovingAI map's
+#: 35,000 walls would need 37 GiB for one table of it).
+MAX_WALLS = 4096
+
+
+def too_many_walls(spec: WorldSpec) -> bool:
+    """The world has more than ``MAX_WALLS`` wall segments: ``shortest_path`` refuses it."""
+    return len(spec.segments()) > MAX_WALLS
+
+
 def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPath:
     """The exact shortest collision-free path of a disc of ``radius`` from the start to the goal.
 
@@ -444,13 +455,19 @@ def shortest_path(spec: WorldSpec, radius: float = DEFAULT_RADIUS) -> ShortestPa
         1e-7 m inside them) and whether it exists.
 
     Raises:
-        ValueError: ``radius`` is not a finite number > 0.
+        ValueError: ``radius`` is not a finite number > 0, or the world has more than ``MAX_WALLS``
+            wall segments.
 
     >>> from turnpoint_jax.world import world_from_dict
     >>> w = world_from_dict({"name": "room", "bounds": [0, 0, 6, 4], "start": [1, 2], "goal": [5, 2]})
     >>> round(shortest_path(w).length, 12)
     4.0
     """
+    if too_many_walls(spec):
+        raise ValueError(
+            f"{spec.name}: {len(spec.segments())} walls, more than the {MAX_WALLS} the exact shortest path "
+            "takes (its visibility graph grows with their square)"
+        )
     g, start, goal, problem = _prepare(spec, radius)
     if problem:
         return ShortestPath(math.inf, np.zeros((0, 2)), False, problem)

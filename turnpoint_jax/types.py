@@ -131,9 +131,13 @@ class Scanner:
     fov: float = math.pi  # [rad] field of view, centred on the heading
     max_range: float = 8.0  # [m] a beam with no return reads this
     range_noise_std: float = 0.0  # [m] Gaussian range noise (needs a PRNG key when > 0)
+    # The simulator's, not the scanner's: a world with more wall segments than this is scanned against the
+    # nearest this many to the robot, chosen afresh at each scan (raycast.py, 'The segment window').
+    segment_window: int = 4096
 
     def __post_init__(self) -> None:
         _check_whole("num_beams", self.num_beams, 1)
+        _check_whole("segment_window", self.segment_window, 1)
         _check_positive("fov", self.fov)
         _check_positive("max_range", self.max_range)
         _check_non_negative("range_noise_std", self.range_noise_std)

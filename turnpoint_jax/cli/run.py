@@ -22,7 +22,7 @@ from turnpoint_jax.cli.common import (
     warn,
     with_robot,
 )
-from turnpoint_jax.evaluate import world_setting
+from turnpoint_jax.evaluate import large_worlds_note, world_setting
 from turnpoint_jax.results import MODE_NAMES, outcome, run_report, write_report
 from turnpoint_jax.suites import DATA_ENV, resolve_suites
 
@@ -133,10 +133,14 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     cfg, gains = with_robot(profile, sim_config(args.max_time, record=True, settings=args.settings), gains)
     cfg, gains = world_setting(spec, cfg.replace(planner=args.planner), gains)
 
-    from turnpoint_jax.shortest_path import shortest_path_length
+    from turnpoint_jax.shortest_path import shortest_path_length, too_many_walls
 
     results, records = simulate_worlds([spec], gains, cfg)
-    shortest = shortest_path_length(spec, cfg.robot.radius)
+    if too_many_walls(spec):
+        shortest = None
+        warn(large_worlds_note([spec]))
+    else:
+        shortest = shortest_path_length(spec, cfg.robot.radius)
     report = run_report(
         spec, results, records, gains, cfg, gains_name=args.gains, shortest=shortest, suite=suite.label
     )
