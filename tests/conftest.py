@@ -34,24 +34,41 @@ settings.load_profile("repeatable")
 _OWN_CACHE: list[str] = []
 
 # Test files by their running time on the 2-core development machine under two workers, longest first
-# (pytest --durations=0, summed per file); the others follow in their usual order. Only the order
-# changes, never which tests run.
+# (a whole run's time per test, summed per file, 2026-12-24); the others follow in their usual order.
+# Only the order changes, never which tests run.
 _LONGEST_FIRST = (
-    "test_optimise.py",
     "test_tuning_improves.py",
+    "test_optimise.py",
+    "test_sharding.py",
+    "test_notebooks.py",
+    "test_estimators.py",
     "test_tuner_gradient.py",
     "test_rollout.py",
-    "test_lyapunov_rollouts.py",
-    "test_notebooks.py",
-    "test_demo.py",
-    "test_sharding.py",
+    "test_noise.py",
     "test_determinism.py",
-    "test_bad_inputs.py",
     "test_margins.py",
-    "test_cli.py",
-    "test_resume.py",
-    "test_compare.py",
+    "test_segment_window.py",
+    "test_demo.py",
+    "test_raycast.py",
+    "test_nans.py",
+    "test_baselines.py",
+    "test_golden.py",
     "test_turning_point.py",
+    "test_lyapunov_rollouts.py",
+    "test_smoothness.py",
+    "test_resume.py",
+    "test_env.py",
+    "test_wide_scan.py",
+    "test_cli.py",
+    "test_api_inputs.py",
+    "test_compare.py",
+    "test_figures.py",
+    "test_bench.py",
+    "test_numpy_reference.py",
+    "test_compile_cache.py",
+    "test_cli_inputs.py",
+    "test_control.py",
+    "test_corners.py",
     "test_evaluate.py",
 )
 
