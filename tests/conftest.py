@@ -98,10 +98,29 @@ def _release_compiled_programs():
     """Drop JAX's in-memory caches (traced and compiled programs) after each test file.
 
     A worker runs many files, and their programs add up (a worker held 4.3 GB by the end). A program a
-    later file needs again is loaded from the session's compilation cache on disk instead.
+    later file needs again is loaded from the session's compilation cache on disk instead. The freed
+    memory is then handed back to the system (glibc's ``malloc_trim``, where there is one): without it a
+    worker kept 1.0-1.2 GB resident between files, with it 0.36-0.40 GB (measured over four files).
     """
     yield
     import jax
 
     jax.clear_caches()
     gc.collect()
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
+
+
+def _glibc():
+    """glibc, for ``malloc_trim``; None on other C libraries and systems."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        return libc if hasattr(libc, "malloc_trim") else None
+    except OSError:
+        return None
+
+
+_LIBC = _glibc()
