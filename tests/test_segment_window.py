@@ -161,5 +161,8 @@ def test_spatial_order_keeps_the_segments_and_makes_blocks_compact():
 
 
 def test_segment_window_is_validated():
-    with pytest.raises(ValueError, match="segment_window"):
-        SimConfig.create(segment_window=0)
+    """At least one block of 64: the window keeps whole blocks."""
+    for bad in (0, 63, 100.0, True):
+        with pytest.raises(ValueError, match="segment_window: expected a whole number >= 64"):
+            SimConfig.create(segment_window=bad)
+    assert SimConfig.create(segment_window=64).scanner.segment_window == 64

@@ -199,16 +199,6 @@ def _nearest_jvp(primals, tangents):
     return t, jnp.where(on_circ, dt_circ, dt_seg)
 
 
-def _segment_distance(ox: Array, oy: Array, segments: Array, valid: Array) -> Array:
-    """(S,) [m^2] squared distance from (ox, oy) to each segment, inf for an invalid one."""
-    a, e = segments[:, 0], segments[:, 1] - segments[:, 0]
-    wx, wy = ox - a[:, 0], oy - a[:, 1]
-    length2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
-    u = jnp.clip((wx * e[:, 0] + wy * e[:, 1]) / jnp.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
-    rx, ry = wx - u * e[:, 0], wy - u * e[:, 1]
-    return jnp.where(valid, rx * rx + ry * ry, jnp.inf)
-
-
 #: Radii [fractions of max_range] the window tries, largest first: it keeps every block nearer than the
 #: largest that leaves at most W segments (a halving of the disc's area per step, down to 1/181).
 _WINDOW_RADII = tuple(2.0 ** (-j / 2.0) for j in range(16))
@@ -232,13 +222,13 @@ def window(pose: Array, world: World, cfg: SimConfig) -> tuple[Array, Array, Arr
     """The wall segments a scan from ``pose`` is taken against: (segments, valid, radius).
 
     All of them (and ``radius`` = inf) when the world's segment capacity is at most
-    ``cfg.scanner.segment_window`` (W). Else the segments are taken in blocks of ``_WINDOW_BLOCK``
-    consecutive ones, and the window holds every block whose bounding box comes nearer to the scanner than
-    ``radius`` [m]: the largest of ``_WINDOW_RADII`` x max_range that leaves at most W segments (max_range
-    itself when the blocks that near hold at most W). Any segment left out is at least ``radius`` away.
-    The fewer blocks a disc meets, the larger that radius: the map loaders store their walls in spatial
-    order (``world.spatial_order``). The choice is an integer selection: no gradient flows through it,
-    only through the chosen segments' coordinates.
+    ``cfg.scanner.segment_window`` (W, at least one block). Else the segments are taken in blocks of
+    ``_WINDOW_BLOCK`` consecutive ones, and the window holds every block whose bounding box comes nearer to
+    the scanner than ``radius`` [m]: the largest of ``_WINDOW_RADII`` x max_range that leaves at most W
+    segments (max_range itself when the blocks that near hold at most W). Any segment left out is at least
+    ``radius`` away. The fewer blocks a disc meets, the larger that radius: the map loaders store their
+    walls in spatial order (``movingai.spatial_order``). The choice is an integer selection: no gradient
+    flows through it, only through the chosen segments' coordinates.
     """
     w, n = cfg.scanner.segment_window, world.segments.shape[0]
     if n <= w:
@@ -248,7 +238,7 @@ def window(pose: Array, world: World, cfg: SimConfig) -> tuple[Array, Array, Arr
     gx = jnp.maximum(jnp.maximum(box[:, 0] - pose[0], pose[0] - box[:, 2]), 0.0)
     gy = jnp.maximum(jnp.maximum(box[:, 1] - pose[1], pose[1] - box[:, 3]), 0.0)
     d2 = jax.lax.stop_gradient(jnp.where(box[:, 0] <= box[:, 2], gx * gx + gy * gy, jnp.inf))  # (B,)
-    slots = max(w // _WINDOW_BLOCK, 1)
+    slots = w // _WINDOW_BLOCK  # whole blocks: W rounded down to a multiple of _WINDOW_BLOCK
     radii = cfg.scanner.max_range * jnp.asarray(_WINDOW_RADII, pose.dtype)
     inside = jnp.sum(d2[None, :] < (radii * radii)[:, None], axis=1)  # (R,) blocks, falling with the radius
     radius = jnp.max(jnp.where(inside <= slots, radii, 0.0))  # 0: even the smallest disc meets too many

@@ -137,7 +137,7 @@ class Scanner:
 
     def __post_init__(self) -> None:
         _check_whole("num_beams", self.num_beams, 1)
-        _check_whole("segment_window", self.segment_window, 1)
+        _check_whole("segment_window", self.segment_window, 64)  # one block of raycast._WINDOW_BLOCK
         _check_positive("fov", self.fov)
         _check_positive("max_range", self.max_range)
         _check_non_negative("range_noise_std", self.range_noise_std)
