@@ -88,6 +88,7 @@ def test_the_window_holds_every_segment_nearer_than_its_radius_and_no_more_than_
     for window in (128, 512):
         _, _, (segments, valid, radius) = _scans(world, poses, window)
         assert segments.shape == (len(poses), window, 2, 2)
+        assert np.all(np.asarray(valid).sum(axis=1) > window - 64)  # full blocks, never an empty window
         for i, pose in enumerate(np.asarray(poses)):
             kept = np.asarray(segments[i])[np.asarray(valid[i])]
             d = _np_distance(pose, np.asarray(spec.segments()))

@@ -19,10 +19,9 @@ robot's scanner, chosen at each scan (``window``); smaller worlds, every generat
 them, are scanned whole, by the same program as before. The window changes nothing while at most W
 segments come within ``max_range`` of the scanner: a beam's return at t < max_range lies on a segment at
 most t away, so every segment a return can come from is in the window, and the minimum over the window is
-the minimum over all, bit for bit. With more segments in range the window is a disc around the scanner
-that holds at most W, and a beam whose return lies inside that disc is still exact; only a beam that
-leaves the disc can miss a segment outside it (``window_exact`` says whether a scan is affected). Circles
-are never windowed.
+the minimum over all, bit for bit. With more segments in range, a beam whose return is nearer than every
+segment left out is still exact; only a beam that would pass beyond them can miss one (``window_exact``
+says whether a scan is affected). Circles are never windowed.
 """
 
 from __future__ import annotations
@@ -199,9 +198,6 @@ def _nearest_jvp(primals, tangents):
     return t, jnp.where(on_circ, dt_circ, dt_seg)
 
 
-#: Radii [fractions of max_range] the window tries, largest first: it keeps every block nearer than the
-#: largest that leaves at most W segments (a halving of the disc's area per step, down to 1/181).
-_WINDOW_RADII = tuple(2.0 ** (-j / 2.0) for j in range(16))
 _WINDOW_BLOCK = 64  # segments per block: the window keeps or leaves whole blocks of consecutive segments
 
 
@@ -223,12 +219,12 @@ def window(pose: Array, world: World, cfg: SimConfig) -> tuple[Array, Array, Arr
 
     All of them (and ``radius`` = inf) when the world's segment capacity is at most
     ``cfg.scanner.segment_window`` (W, at least one block). Else the segments are taken in blocks of
-    ``_WINDOW_BLOCK`` consecutive ones, and the window holds every block whose bounding box comes nearer to
-    the scanner than ``radius`` [m]: the largest of ``_WINDOW_RADII`` x max_range that leaves at most W
-    segments (max_range itself when the blocks that near hold at most W). Any segment left out is at least
-    ``radius`` away. The fewer blocks a disc meets, the larger that radius: the map loaders store their
-    walls in spatial order (``movingai.spatial_order``). The choice is an integer selection: no gradient
-    flows through it, only through the chosen segments' coordinates.
+    ``_WINDOW_BLOCK`` consecutive ones, and the window holds the W / ``_WINDOW_BLOCK`` blocks whose
+    bounding boxes come nearest the scanner; ``radius`` [m] is the distance of the nearest block left
+    out, so any segment left out is at least that far away (inf when only empty blocks were left out).
+    The fewer blocks a disc meets, the larger that radius: the map loaders store their walls in spatial
+    order (``movingai.spatial_order``). The choice is an integer selection: no gradient flows through it,
+    only through the chosen segments' coordinates.
     """
     w, n = cfg.scanner.segment_window, world.segments.shape[0]
     if n <= w:
@@ -239,20 +235,17 @@ def window(pose: Array, world: World, cfg: SimConfig) -> tuple[Array, Array, Arr
     gy = jnp.maximum(jnp.maximum(box[:, 1] - pose[1], pose[1] - box[:, 3]), 0.0)
     d2 = jax.lax.stop_gradient(jnp.where(box[:, 0] <= box[:, 2], gx * gx + gy * gy, jnp.inf))  # (B,)
     slots = w // _WINDOW_BLOCK  # whole blocks: W rounded down to a multiple of _WINDOW_BLOCK
-    radii = cfg.scanner.max_range * jnp.asarray(_WINDOW_RADII, pose.dtype)
-    inside = jnp.sum(d2[None, :] < (radii * radii)[:, None], axis=1)  # (R,) blocks, falling with the radius
-    radius = jnp.max(jnp.where(inside <= slots, radii, 0.0))  # 0: even the smallest disc meets too many
-    near = d2 < radius * radius
-    (keep,) = jnp.nonzero(near, size=slots, fill_value=0)  # block indices, at most `slots` are near
-    kept = (jnp.arange(slots) < jnp.sum(near))[:, None]
-    return segments[keep].reshape(-1, 2, 2), (valid[keep] & kept).reshape(-1), radius
+    # slots < B: n > W >= slots * _WINDOW_BLOCK. Nearest first; the last is the nearest left out.
+    neg, keep = jax.lax.top_k(-d2, slots + 1)
+    radius = jnp.sqrt(-neg[slots])
+    return segments[keep[:slots]].reshape(-1, 2, 2), valid[keep[:slots]].reshape(-1), radius
 
 
 def window_exact(pose: Array, world: World, cfg: SimConfig) -> Array:
     """() bool: the scan from ``pose`` is that of every segment (module docstring, 'The segment window').
 
     True when nothing was left out within ``max_range``, or when every beam's return in the window is no
-    farther than the window's radius (nearer than any segment left out).
+    farther than the window's radius (the nearest segment left out).
     """
     segments, valid, radius = window(pose, world, cfg)
     k = cfg.scanner.num_beams
