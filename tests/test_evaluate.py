@@ -130,3 +130,9 @@ def test_worlds_too_large_for_the_exact_shortest_path_are_left_unknown_and_said_
     assert all("shortest_path_m" not in w and "path_ratio" not in w for w in report["worlds"])
     assert len(said) == 1 and "walls: 8, more than the 7" in said[0] and "2 world(s)" in said[0], said
     assert all(w["reached"] for w in report["worlds"])  # the rollouts themselves are unchanged
+    # compare's shortest paths (computed once for every planner) leave them out and say so the same way.
+    from turnpoint_jax.compare import shortest_lengths
+
+    said.clear()
+    assert shortest_lengths([Suite("rooms", SPECS[:2])], CFG, GAINS, said.append) == {}
+    assert len(said) == 1 and "walls: 8, more than the 7" in said[0] and "2 world(s)" in said[0], said

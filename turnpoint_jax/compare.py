@@ -26,7 +26,14 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from turnpoint_jax import planner
-from turnpoint_jax.evaluate import DEFAULT_CHUNK, Suite, evaluate, shortest_path_pool, world_setting
+from turnpoint_jax.evaluate import (
+    DEFAULT_CHUNK,
+    Suite,
+    evaluate,
+    large_worlds_note,
+    shortest_path_pool,
+    world_setting,
+)
 from turnpoint_jax.gains_io import gains_to_dict
 from turnpoint_jax.metrics import bootstrap_interval
 from turnpoint_jax.results import format_table
@@ -63,11 +70,17 @@ def parse_planners(text: str) -> tuple[str, ...]:
     return names
 
 
-def shortest_lengths(suites: Sequence[Suite], cfg: SimConfig, params: NamedTuple) -> dict[int, float]:
-    """[m] The true shortest path of every world (index into the suites' worlds), for its robot's disc."""
+def shortest_lengths(
+    suites: Sequence[Suite], cfg: SimConfig, params: NamedTuple, warn=None
+) -> dict[int, float]:
+    """[m] The true shortest path of every world (index into the suites' worlds), for its robot's disc;
+    worlds too large for it are left out, and ``warn`` is told once (``evaluate.large_worlds_note``)."""
     from turnpoint_jax.shortest_path import shortest_path_length, too_many_walls
 
     specs = [spec for suite in suites for spec in suite.specs]
+    large = [spec for spec in specs if too_many_walls(spec)]
+    if large and warn is not None:
+        warn(large_worlds_note(large))
     pool = shortest_path_pool(len(specs))
     try:
         futures = {
@@ -107,6 +120,7 @@ def compare(
     chunk: int = DEFAULT_CHUNK,
     shortest: bool = True,
     progress: bool = False,
+    warn=None,
 ) -> tuple[dict[str, Any], dict[str, dict[str, float | None]]]:
     """Evaluate every planner on every world of ``suites``; the comparison report and each run's timing.
 
@@ -119,12 +133,13 @@ def compare(
       chunk: slots of the streaming batch.
       shortest: compute the true shortest paths (once, for all planners).
       progress: progress bars on stderr.
+      warn: called with one line when some worlds are too large for the exact shortest path.
 
     Returns:
       (report, timing): the report laid out in the module docstring, and ``{planner: evaluate timing}``.
     """
     names = dict(names or {})
-    lengths = shortest_lengths(suites, cfg, params[planners[0]]) if shortest else None
+    lengths = shortest_lengths(suites, cfg, params[planners[0]], warn) if shortest else None
     reports, timing = {}, {}
     for name in planners:
         c = cfg.replace(planner=name)

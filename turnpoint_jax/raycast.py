@@ -241,6 +241,17 @@ def window(pose: Array, world: World, cfg: SimConfig) -> tuple[Array, Array, Arr
     return segments[keep[:slots]].reshape(-1, 2, 2), valid[keep[:slots]].reshape(-1), radius
 
 
+def _directions(pose: Array, cfg: SimConfig) -> tuple[Array, Array, Array]:
+    """(K',) beam offsets [rad] and unit directions x, y in the world frame, the K beams padded with copies
+    of the last to whole vectors of _LANES (so that no kernel of the obstacle loop ends each scan with a
+    scalar loop over the remainder; callers cut the copies off). The directions rotate the fixed offsets
+    by the heading: two trig calls per robot, not per beam."""
+    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
+    return offsets, c * oc - s * os_, s * oc + c * os_
+
+
 def window_exact(pose: Array, world: World, cfg: SimConfig) -> Array:
     """() bool: the scan from ``pose`` is that of every segment (module docstring, 'The segment window').
 
@@ -248,10 +259,9 @@ def window_exact(pose: Array, world: World, cfg: SimConfig) -> Array:
     farther than the window's radius (the nearest segment left out).
     """
     segments, valid, radius = window(pose, world, cfg)
-    k = cfg.scanner.num_beams
-    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
-    dx, dy = jnp.cos(pose[2] + offsets), jnp.sin(pose[2] + offsets)
-    t = _nearest(pose[0], pose[1], dx, dy, segments, valid, world.circles, world.circle_valid)[:k]
+    _, dx, dy = _directions(pose, cfg)
+    t = _nearest(pose[0], pose[1], dx, dy, segments, valid, world.circles, world.circle_valid)
+    t = t[: cfg.scanner.num_beams]
     reach = jnp.minimum(t, cfg.scanner.max_range)
     return (radius >= cfg.scanner.max_range) | jnp.all(reach <= radius)
 
@@ -269,13 +279,7 @@ def raycast(pose: Array, world: World, cfg: SimConfig, key: Array | None = None)
       The scan in the world frame. Beams with no return within ``max_range`` read ``max_range``.
     """
     k = cfg.scanner.num_beams
-    # The beams padded with copies of the last to whole vectors of _LANES, so that no kernel of the
-    # obstacle loop ends each scan with a scalar loop over the remainder; the copies are cut off after.
-    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
-    # Beam directions by rotating the fixed offsets: two trig calls per robot, not per beam.
-    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
-    oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
-    dx, dy = c * oc - s * os_, s * oc + c * os_  # (K',)
+    offsets, dx, dy = _directions(pose, cfg)  # (K',): padded, cut back to K below
     ox, oy = pose[0], pose[1]
     segments, segment_valid, _ = window(pose, world, cfg)
     t = _nearest(ox, oy, dx, dy, segments, segment_valid, world.circles, world.circle_valid)
@@ -297,9 +301,7 @@ def place_scan(pose: Array, ranges: Array, hit: Array, cfg: SimConfig) -> Scan:
     robot believes it sees (``observe``).
     """
     k = cfg.scanner.num_beams
-    offsets = jnp.asarray(beam_offsets(cfg, _LANES), pose.dtype)
-    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
-    oc, os_ = jnp.cos(offsets), jnp.sin(offsets)
-    dx, dy = (c * oc - s * os_)[:k], (s * oc + c * os_)[:k]
+    offsets, dx, dy = _directions(pose, cfg)
+    offsets, dx, dy = offsets[:k], dx[:k], dy[:k]
     points = jnp.stack([pose[0] + ranges * dx, pose[1] + ranges * dy], axis=-1)
-    return Scan(ranges=ranges, hit=hit, angles=pose[2] + offsets[:k], points=points)
+    return Scan(ranges=ranges, hit=hit, angles=pose[2] + offsets, points=points)

@@ -20,6 +20,7 @@ from turnpoint_jax.cli.common import (
     sim_config,
     simulate_worlds,
     tuned_gains,
+    warn,
     with_robot,
 )
 from turnpoint_jax.evaluate import world_setting
@@ -88,6 +89,7 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
         chunk=args.chunk,
         shortest=not args.no_shortest,
         progress=progress,
+        warn=warn,
     )
     report["config"]["settings"] = cfg.settings()
     report["config"]["robot"] = report_robot(
