@@ -80,7 +80,12 @@ def pytest_configure(config):
     folder = tempfile.mkdtemp(prefix="turnpoint-jax-test-cache-")
     _OWN_CACHE.append(folder)
     os.environ["JAX_COMPILATION_CACHE_DIR"] = folder
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+    # Every program, however quick to compile: after each file's in-memory caches are dropped (below),
+    # the many small ones (single operations of eager code, a few milliseconds each) load from disk
+    # instead of compiling again. On test_margins, test_raycast and test_corners in one process, user
+    # CPU time was 115 s against 138 s with a 0.2 s floor, and 140 s against 154 s run again the other way
+    # round (2026-12-24).
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 
 def pytest_unconfigure(config):
