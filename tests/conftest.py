@@ -84,7 +84,7 @@ def pytest_configure(config):
     # the many small ones (single operations of eager code, a few milliseconds each) load from disk
     # instead of compiling again. On test_margins, test_raycast and test_corners in one process, user
     # CPU time was 115 s against 138 s with a 0.2 s floor, and 140 s against 154 s run again the other way
-    # round (2026-12-24).
+    # round (2026-12-24); over the whole suite the change was smaller than the machine's day-to-day noise.
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 
