@@ -78,15 +78,15 @@ def shortest_lengths(
     from turnpoint_jax.shortest_path import shortest_path_length, too_many_walls
 
     specs = [spec for suite in suites for spec in suite.specs]
-    large = [spec for spec in specs if too_many_walls(spec)]
+    large = {i for i, spec in enumerate(specs) if too_many_walls(spec)}  # left unknown, as --no-shortest
     if large and warn is not None:
-        warn(large_worlds_note(large))
+        warn(large_worlds_note([specs[i] for i in sorted(large)]))
     pool = shortest_path_pool(len(specs))
     try:
         futures = {
             i: pool.submit(shortest_path_length, spec, world_setting(spec, cfg, params)[0].robot.radius)
             for i, spec in enumerate(specs)
-            if not too_many_walls(spec)  # left unknown, as with --no-shortest
+            if i not in large
         }
         return {i: f.result() for i, f in futures.items()}
     finally:
