@@ -1,4 +1,4 @@
-"""Fewer, larger capacity classes against today's: what makes a mixed suite fastest end to end, cold.
+"""Fewer, larger capacity classes against today's: what makes a mixed suite fastest end to end, cold and warm.
 
 ``PYTHONPATH=. python benchmarks/capacity_classes.py [--repeats R] [--max-time S] [SUITE ...]``
 
