@@ -24,13 +24,14 @@ every rad/s of turning rate the robot gains or sheds (``turnpoint tune --smoothn
 The hard objective is what ``simulate`` reports: mean time to goal with failures counted as the horizon,
 success and collision rates.
 
-Gradients go through the whole rollout: a ``lax.scan`` over chunks of ``chunk`` steps, each step
-rematerialised (``jax.checkpoint``), so reverse mode keeps one carry per step (the robot's state and the
-running sums, about 120 bytes a world) and one step's intermediates, not every step's: 256 worlds x 2400
-steps take under 0.5 GB (``benchmarks/gradient_memory.py``), and a gradient costs the forward pass, the
-step's recomputation and the reverse pass. ``remat_chunk`` rematerialises each chunk as well, keeping a
-carry per chunk boundary and per step of the chunk being differentiated (memory T / chunk + chunk carries,
-for horizons too long for one carry per step) for one more forward pass.
+Gradients go through the whole rollout: a ``lax.scan`` over equal chunks of at most ``chunk`` steps
+(``chunks``), each step rematerialised (``jax.checkpoint``), so reverse mode keeps one carry per step (the
+robot's state and the running sums, about 120 bytes a world) and one step's intermediates, not every
+step's: 256 worlds x 2400 steps take under 0.5 GB (``benchmarks/gradient_memory.py``), and a gradient
+costs the forward pass, the step's recomputation and the reverse pass. ``remat_chunk`` rematerialises
+each chunk as well, keeping a carry per chunk boundary and per step of the chunk being differentiated
+(memory T / chunk + chunk carries, for horizons too long for one carry per step) for one more forward
+pass.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ class SurrogateConfig:
     margin: float = 0.1  # [m] m: clearance below which the barrier acts
     softness: float = 0.02  # [m] s: softplus scale of the barrier
     barrier_weight: float = 1.0  # [-] w_b: seconds of penalty per second spent at zero clearance
-    chunk: int = 50  # steps per chunk (a batch whose rollouts are all done skips the rest, chunk by chunk)
+    chunk: int = 50  # most steps per chunk (``chunks``; a batch whose rollouts are all done skips the rest)
     remat_step: bool = True  # rematerialise each step (reverse mode keeps its carry, not its intermediates)
     remat_chunk: bool = False  # also rematerialise each chunk (a carry per chunk, one more forward pass)
     noise_samples: int = 1  # noise draws per world, averaged (domain randomisation; the robot's noise)
@@ -222,6 +223,21 @@ def _noise_averaged(worlds, gains, cfg, scfg, *, gains_batched, damping) -> Term
     return Terms(*(t.reshape(batch, k).mean(axis=1) for t in terms))
 
 
+def chunks(total: int, chunk: int) -> tuple[int, int]:
+    """(count, size): ``total`` steps as ``count`` equal chunks of ``size`` <= ``chunk`` steps, the fewest
+    chunks, each as short as they allow. ``count * size`` may pass ``total`` by fewer than ``count``
+    steps: every rollout is done at its horizon, and the steps after it are frozen, so they add nothing.
+
+    Equal chunks put one chunk body in the program: a shorter last chunk would be a second copy of the
+    step and its reverse pass, compiled again. The value and gradient of the surrogate of 4 worlds over a
+    320-step horizon (chunks of at most 50) compiled in 19-21 s against 30-32 s with a last chunk of 20
+    steps, and lowered in 6-8 s against 9-14 s (2-core development machine, 2026-12-25).
+    """
+    total, chunk = max(1, total), max(1, chunk)
+    count = -(-total // chunk)
+    return count, -(-total // count)
+
+
 def _terms(worlds, gains, keys, cfg, scfg, *, gains_batched, damping) -> Terms:
     """``surrogate_terms`` for one noise draw per world (``keys`` (B, 2))."""
     batch = worlds.start.shape[0]
@@ -229,14 +245,11 @@ def _terms(worlds, gains, keys, cfg, scfg, *, gains_batched, damping) -> Terms:
     zero = jnp.zeros((batch,), worlds.start.dtype)
     carry = _Carry(states, zero, zero)
     total = cfg.num_steps
-    size = max(1, min(scfg.chunk, total))
-    full, rest = divmod(total, size)
+    count, size = chunks(total, scfg.chunk)
     axis = 0 if gains_batched else None
     remat = jax.checkpoint if scfg.remat_chunk else (lambda f: f)
     body = remat(lambda c: _chunk(c, worlds, gains, damping, size, cfg, scfg, axis))
-    carry, _ = jax.lax.scan(lambda c, _: (body(c), None), carry, None, length=full)
-    if rest:
-        carry = remat(lambda c: _chunk(c, worlds, gains, damping, rest, cfg, scfg, axis))(carry)
+    carry, _ = jax.lax.scan(lambda c, _: (body(c), None), carry, None, length=count)
 
     final = carry.state
     dt = jnp.asarray(cfg.robot.dt, zero.dtype)

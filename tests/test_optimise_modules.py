@@ -1,7 +1,7 @@
 """The tuner's study and bookkeeping modules against values worked out by hand (issue 24, part 3):
 ``optimise.bias`` (finite differences, zeroth-order estimates and the pathwise summary, on objectives
 whose gradients are known), ``optimise.compare`` (the held-out table) and ``optimise.data`` (world sets,
-one robot setting, held-out folders).
+one robot setting, held-out folders), and how ``optimise.objective`` cuts a horizon into chunks.
 
 No rollout runs here: ``optimise.bias``'s rollouts are replaced by analytic objectives, so what is tested
 is the arithmetic around them (the rollouts' own gradients are ``tests/test_tuner_gradient.py``'s).
@@ -20,7 +20,7 @@ import jax
 import numpy as np
 import pytest
 
-from optimise import bias
+from optimise import bias, objective
 from optimise import compare as compare_mod
 from optimise.data import SettingError, export_subset, load_set, load_sets, pack_host, take
 from optimise.params import make_space
@@ -89,6 +89,16 @@ def test_in_chunks_calls_one_shape_and_keeps_the_rows_order(n, size, calls):
     out = bias.in_chunks(f, rows, size)
     assert shapes == [(size, 2)] * calls  # padded with copies of the last row, never a smaller call
     np.testing.assert_array_equal(out, rows[:, 0] * 10.0 + rows[:, 1])
+
+
+@pytest.mark.parametrize(
+    ("total", "chunk", "expected"),
+    [(320, 50, (7, 46)), (300, 50, (6, 50)), (600, 7, (86, 7)), (40, 50, (1, 40)), (1, 50, (1, 1))],
+)
+def test_the_horizon_is_cut_into_equal_chunks_past_it_by_less_than_one_step_each(total, chunk, expected):
+    count, size = objective.chunks(total, chunk)
+    assert (count, size) == expected  # by hand: ceil(total / chunk) chunks of ceil(total / count) steps
+    assert size <= chunk and 0 <= count * size - total < count
 
 
 @pytest.mark.parametrize(

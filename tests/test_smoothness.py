@@ -78,8 +78,12 @@ def test_the_objective_weighs_it_when_asked(paper_run):
     worlds = pack_worlds(specs)
     scfg = cfg.replace(record=False)
     plain = surrogate_terms(worlds, gains, scfg, SurrogateConfig())
-    weighted = surrogate_terms(worlds, gains, scfg, SurrogateConfig(smoothness_weight=0.5))
+    # Chunks of at most 7 steps (86 of 7, two steps past the 600-step horizon) instead of 12 of 50: the
+    # other terms are those of the plain run.
+    weighted = surrogate_terms(worlds, gains, scfg, SurrogateConfig(smoothness_weight=0.5, chunk=7))
     assert np.all(np.asarray(plain.smoothness) == 0.0)
+    for name in ("arrival", "remaining", "barrier"):
+        np.testing.assert_allclose(getattr(weighted, name), getattr(plain, name), rtol=1e-6, err_msg=name)
     # The term is w_s times the summed |change of w| of the same rollout (from its records), and only it
     # moves the total.
     t = np.asarray(results.angular_accel, np.float64) * np.asarray(results.steps) * cfg.robot.dt
