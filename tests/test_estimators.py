@@ -8,7 +8,7 @@ import jax
 import numpy as np
 import pytest
 
-from optimise.batches import population_losses
+from optimise.batches import population_losses, row_losses
 from optimise.estimators import blend_weight, directional_check, estimate, mean_and_variance, signed_ranks
 from optimise.gradient import (
     RPROP_ETA,
@@ -256,25 +256,44 @@ def test_a_searched_step_moves_along_adams_first_update_and_never_raises_its_min
 
 
 def test_a_split_step_takes_its_direction_from_one_half_and_its_length_from_the_other(smooth):
+    """A minibatch of four rooms: the smooth scene's two, then two more of its kind (the robot steers off
+    a heading error of 0.4 rad and 0.2 rad and drives on for 2 s, never arriving or colliding), of the
+    same shapes: each half of two rooms runs the programs of the tests above."""
     s = smooth
+    others = [
+        world_from_dict(_room("c", [1.0, 2.0, -0.2], [3.2, 2.5], circles=[(2.2, 3.1, 0.2)])),
+        world_from_dict(_room("d", [1.0, 1.2, 0.4], [3.4, 1.6], circles=[(2.4, 0.4, 0.25)])),
+    ]
+    second = jax.tree.map(np.asarray, pack_worlds(others))
+    minibatch = jax.tree.map(lambda a, b: np.concatenate([a, b]), s["worlds"], second)
     method = _line_search_tuner(s, line_search=5, ls_split=True)
     raw0 = np.asarray(s["raw"], np.float32)
     state = {**method.init(raw0), "scale": np.float32(1.0 / 64.0)}  # lengths below the scene's kinks
-    new, info = method.step(state, 0, jax.random.PRNGKey(0), s["worlds"])
-    assert info.rollouts == 1 + 6 * 1  # world a's pathwise gradient, then 6 lengths on world b
-    # The same step by hand: world a's gradient, Adam's first update, each length's loss on world b.
-    first, second = (jax.tree.map(lambda x, i=i: x[i : i + 1], s["worlds"]) for i in (0, 1))
-    grad, _, _ = method._pathwise(state, jax.random.PRNGKey(0), first)
+    new, info = method.step(state, 0, jax.random.PRNGKey(0), minibatch)
+    assert info.rollouts == 2 + 6 * 2  # the first two rooms' pathwise gradient, then 6 lengths on c and d
+    # The same step by hand: the first half's gradient, Adam's first update, each length's loss on the
+    # second half (rows built here candidate by candidate, world by world).
+    grad, _, _ = method._pathwise(state, jax.random.PRNGKey(0), s["worlds"])
     g = np.asarray(grad, np.float64)
     g = g * min(1.0, method.s.hyper.global_clip / np.linalg.norm(g))
     u = -method.s.hyper.lr * g / (np.abs(g) + 1e-8)
     lengths = line_search_lengths(1.0 / 64.0, 5)
     candidates = (raw0[None, :] + lengths[:, None] * u[None, :]).astype(np.float32)
-    on_b = np.asarray(population_losses(candidates, second, s["base"], **method.static), np.float64)
+    rows = np.stack([c for c in candidates for _ in range(2)])
+
+    def mean_losses(half):  # (6,) each length's mean loss over the two rooms of ``half``
+        worlds = jax.tree.map(lambda x: np.stack([x[i] for _ in candidates for i in range(2)]), half)
+        losses = row_losses(rows, worlds, s["base"], **method.static)
+        return np.asarray(losses, np.float64).reshape(6, 2).mean(axis=1)
+
+    on_b = mean_losses(second)
     expected = int(np.argmin(np.where(on_b < on_b[0], on_b, np.inf))) if np.any(on_b < on_b[0]) else 0
     np.testing.assert_allclose(method.params(new), candidates[expected], atol=1e-5)
     assert info.loss == pytest.approx(on_b[expected], rel=1e-6)
-    assert info.loss <= on_b[0]  # never above standing still on world b
+    assert info.loss <= on_b[0]  # never above standing still on the second half
+    # The halves disagree here (on the first, the longest length is best; on the second, none beats
+    # standing still): a length searched on the first half would fail the checks above.
+    assert int(np.argmin(mean_losses(s["worlds"]))) != expected
 
 
 def test_rprop_steps_grow_while_the_sign_holds_and_a_flip_skips():

@@ -394,7 +394,7 @@ def test_decay_damps_only_the_steps_that_ran(measured):
 def test_a_collided_worlds_decayed_gradient_does_not_depend_on_its_minibatch(measured):
     """The collision world's gradient with decay 0.9, computed beside the worlds that run to the horizon
     (the fixture's minibatch, one chunk of 50 steps), equals the one computed in a minibatch of that
-    world alone in chunks of 20 steps, where every row is done after the collision (step 39) and the last
+    world alone in chunks of 10 steps, where every row is done after the collision (step 39) and the last
     chunk is skipped: the frozen steps that one runs and the other skips change nothing."""
     i, s, dim = _index("collision"), len(NAMES), SPACE.size
     with jax.enable_x64(True):
@@ -411,7 +411,7 @@ def test_a_collided_worlds_decayed_gradient_does_not_depend_on_its_minibatch(mea
             np.asarray((DECAY, math.inf)),
             space=SPACE,
             cfg=CFG,
-            scfg=dataclasses.replace(SCFG, chunk=20),
+            scfg=dataclasses.replace(SCFG, chunk=10),
         )
     g_alone = np.asarray(g)[i * offsets.shape[0]]  # the row at the world's point
     np.testing.assert_allclose(g_alone, measured.grads["decay"][i], rtol=1e-10, atol=1e-12)
