@@ -69,10 +69,11 @@ def test_a_worlds_result_does_not_depend_on_its_batch():
     alone = [
         simulate(pack_worlds([s], segment_capacity=16, circle_capacity=1), GAINS, CFG)[0] for s in SCENES
     ]
-    # Other order, more padding, a duplicate neighbour.
+    # Other order, more padding, a duplicate neighbour: the batch shape of the shipped paper worlds
+    # (4 worlds, 24 segments, 2 circles), so that the program of the test above serves.
     order = [2, 0, 1, 2]
     batch, _ = simulate(
-        pack_worlds([SCENES[i] for i in order], segment_capacity=40, circle_capacity=3), GAINS, CFG
+        pack_worlds([SCENES[i] for i in order], segment_capacity=24, circle_capacity=2), GAINS, CFG
     )
     for j, i in enumerate(order):
         a, b = fields(alone[i], 0), fields(batch, j)
