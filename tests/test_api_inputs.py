@@ -153,19 +153,20 @@ def test_simconfig_names_what_it_cannot_take(call, error, message):
 
 def test_simulate_names_the_argument_it_cannot_use(world):
     gains = load_gains("default")
-    batch = tp.pack_worlds([world])
+    # Four copies at the shipped paper worlds' capacities: the programs of tests/test_rollout.py serve.
+    batch = tp.pack_worlds([world] * 4, segment_capacity=24, circle_capacity=2)
     with pytest.raises(TypeError, match="planner 'tps' takes Gains, got dict"):
         tp.simulate(batch, gains_to_dict(gains), SHORT)
     with pytest.raises(TypeError, match="planner 'vfh' takes VFHParams, got Gains"):
         tp.simulate(batch, gains, tp.SimConfig.create(max_time=1.0, planner="vfh"))
     with pytest.raises(ValueError, match=r"a batch of worlds \(pack_worlds\); its start has shape \(3,\)"):
         tp.simulate(tp.to_world(world), gains, SHORT)
-    with pytest.raises(ValueError, match="leading axis of the batch's 1 worlds"):
+    with pytest.raises(ValueError, match="leading axis of the batch's 4 worlds"):
         tp.simulate(batch, gains, SHORT, gains_batched=True)
     # Batched gains with the right axis run, and give the shared gains' result.
     one, _ = tp.simulate(batch, gains, SHORT)
     per_world, _ = tp.simulate(
-        batch, jax.tree.map(lambda g: jnp.asarray(g)[None], gains), SHORT, gains_batched=True
+        batch, jax.tree.map(lambda g: jnp.broadcast_to(g, (4,)), gains), SHORT, gains_batched=True
     )
     np.testing.assert_array_equal(one.final_pose, per_world.final_pose)
 

@@ -123,9 +123,9 @@ def test_the_stream_runs_every_horizon_with_one_program():
 
 
 def test_gains_vmapped_match_one_gains_set_at_a_time():
-    cfg = CFG  # one gains set at a time: the program of the early-exit rollouts below
-    worlds = pack_worlds([SCENES[1]] * 3, segment_capacity=16, circle_capacity=1)
-    sets = [Gains.paper(), Gains.paper_dm(), Gains.paper_cm()]
+    cfg = CFG  # one gains set at a time: the program of the paper worlds above (their batch shape)
+    worlds = pack_worlds([SCENES[1]] * 4, segment_capacity=24, circle_capacity=2)
+    sets = [Gains.paper(), Gains.paper_dm(), Gains.paper_cm(), GAINS]
     stacked = jax.tree.map(lambda *g: jnp.stack(g), *sets)
     batched, _ = simulate(worlds, stacked, cfg, gains_batched=True)
     for i, g in enumerate(sets):
