@@ -33,7 +33,8 @@ SPECS = tuple(room(f"r{i}", 1.5 + 0.5 * i) for i in range(5))
 
 def test_chunk_size_does_not_change_results():
     a, _ = evaluate([Suite("rooms", SPECS)], GAINS, CFG, chunk=2, shortest=False)
-    b, _ = evaluate([Suite("rooms", SPECS)], GAINS, CFG, chunk=5, shortest=False)
+    # Four slots (the fifth world takes the first freed one): the batch size of the test below.
+    b, _ = evaluate([Suite("rooms", SPECS)], GAINS, CFG, chunk=4, shortest=False)
     for ra, rb in zip(a["worlds"], b["worlds"], strict=True):
         assert ra["name"] == rb["name"] and ra["reached"] == rb["reached"]
         for key in ("path_length_m", "min_clearance_m", "time_to_goal_s"):
