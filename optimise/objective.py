@@ -230,8 +230,9 @@ def chunks(total: int, chunk: int) -> tuple[int, int]:
 
     Equal chunks put one chunk body in the program: a shorter last chunk would be a second copy of the
     step and its reverse pass, compiled again. The value and gradient of the surrogate of 4 worlds over a
-    320-step horizon (chunks of at most 50) compiled in 19-21 s against 30-32 s with a last chunk of 20
-    steps, and lowered in 6-8 s against 9-14 s (2-core development machine, 2026-12-25).
+    320-step horizon (chunks of at most 50) compiled in 15.7-19.8 s against 25.4-26.4 s with 6 chunks of
+    50 and one of 20, and traced and lowered in 7.9-10.4 s against 8.8-12.5 s
+    (``benchmarks/surrogate_chunks.py``, 2-core development machine, 2026-12-25).
     """
     total, chunk = max(1, total), max(1, chunk)
     count = -(-total // chunk)
