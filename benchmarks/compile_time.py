@@ -36,6 +36,15 @@ CONFIGS = {
 }
 
 
+def timed_compile(jitted, *args, **kwargs) -> tuple[float, float]:
+    """[s] (trace and lower, compile) of ``jitted`` for these arguments, outside any cache."""
+    t0 = time.perf_counter()
+    lowered = jitted.lower(*args, **kwargs)
+    t1 = time.perf_counter()
+    lowered.compile()
+    return t1 - t0, time.perf_counter() - t1
+
+
 def main() -> None:
     room = {"name": "r", "bounds": [0, 0, 6, 4], "goal": [5.0, 2.2], "start": [1.0, 1.0, 0.0]}
     world = world_from_dict({**room, "circles": [[3.0, 2.0, 0.3]]})
@@ -43,14 +52,16 @@ def main() -> None:
     keys = rollout.default_keys(2)
     for name, cfg in CONFIGS.items():
         program = cfg if cfg.rollout.record else rollout.program_config(cfg)
-        t0 = time.perf_counter()
-        lowered = rollout._simulate.lower(
-            worlds, Gains.paper_dm(), keys, jnp.int32(cfg.num_steps), cfg=program, gains_batched=False
+        lower, compile_ = timed_compile(
+            rollout._simulate,
+            worlds,
+            Gains.paper_dm(),
+            keys,
+            jnp.int32(cfg.num_steps),
+            cfg=program,
+            gains_batched=False,
         )
-        t1 = time.perf_counter()
-        lowered.compile()
-        t2 = time.perf_counter()
-        print(f"{name}: trace and lower {t1 - t0:.2f} s, compile {t2 - t1:.2f} s", flush=True)
+        print(f"{name}: trace and lower {lower:.2f} s, compile {compile_:.2f} s", flush=True)
 
 
 if __name__ == "__main__":

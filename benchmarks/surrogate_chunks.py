@@ -12,11 +12,10 @@ only, a smaller program than the whole surrogate: the comparison favours it).
 
 from __future__ import annotations
 
-import time
-
 import jax
 import jax.numpy as jnp
 
+from benchmarks.compile_time import timed_compile
 from optimise import objective
 from turnpoint_jax.rollout import default_keys, init_state
 from turnpoint_jax.suites import resolve_suite
@@ -53,12 +52,8 @@ def main() -> None:
     for _ in range(2):
         for name, f in (("equal chunks", _now), ("50s and a 20", _before)):
             program = jax.jit(jax.value_and_grad(lambda g, f=f: f(worlds, g)))
-            t0 = time.perf_counter()
-            lowered = program.lower(gains)
-            t1 = time.perf_counter()
-            lowered.compile()
-            t2 = time.perf_counter()
-            print(f"{name}: trace and lower {t1 - t0:.1f} s, compile {t2 - t1:.1f} s", flush=True)
+            lower, compile_ = timed_compile(program, gains)
+            print(f"{name}: trace and lower {lower:.1f} s, compile {compile_:.1f} s", flush=True)
 
 
 if __name__ == "__main__":
