@@ -23,7 +23,9 @@ from optimise.estimators import ESTIMATORS, SHAPINGS
 from optimise.methods import Hyper
 from optimise.tune import METHODS, OUTPUT_FILES
 from turnpoint_jax.arguments import max_time, positive_int, positive_int_up_to  # shared by every command
+from turnpoint_jax.cli.common import gains_settings_default, settings_option
 from turnpoint_jax.files import check_writable
+from turnpoint_jax.turning_point import parse_settings
 
 _DEFAULTS = Hyper()
 MAX_POPULATION = 10_000  # candidates per step at most: each is a rollout of every world of the minibatch
@@ -165,6 +167,7 @@ def _add_start_options(p: argparse.ArgumentParser) -> None:
         "robot (BARN's) keep it",
     )
     p.add_argument("--data", metavar="DIR", help="benchmark data folder for barn: and movingai:")
+    settings_option(p)
 
 
 def _add_gradient_options(p: argparse.ArgumentParser) -> None:
@@ -411,6 +414,7 @@ def _load(args: argparse.Namespace):
     from turnpoint_jax.robots import load_robot
 
     start = load_gains(args.gains)
+    gains_settings_default(args)  # without --settings, those the start gains name (the barn preset's)
     robot = None if args.robot is None else load_robot(args.robot)
     if robot is not None:
         _, note = robot.planner_scanner()
@@ -420,7 +424,13 @@ def _load(args: argparse.Namespace):
                 print(f"turnpoint: warning: {line}", file=sys.stderr)
     try:
         train, val, cfg, start = load_sets(
-            args.train, args.val, data_dir=args.data, max_time=args.max_time, gains=start, robot=robot
+            args.train,
+            args.val,
+            data_dir=args.data,
+            max_time=args.max_time,
+            gains=start,
+            robot=robot,
+            settings=parse_settings(args.settings),
         )
     except SettingError as e:
         raise _cli_error(str(e)) from None

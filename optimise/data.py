@@ -82,19 +82,22 @@ def load_sets(
     max_time: float | None,
     gains: Gains,
     robot: RobotProfile | None = None,
+    settings: dict | None = None,
 ) -> tuple[WorldSet, WorldSet, SimConfig, Gains]:
     """Resolve, check and pack the training and validation suites.
 
     The horizon is the robot setting's (``SimConfig``'s 90 s, or a world's own limit such as BARN's
     100 s), shortened to ``max_time`` when given: training rollouts are the cost of tuning. ``robot``
-    (``--robot``) sets the robot, its scanner and Vmax for the worlds that do not name their own.
+    (``--robot``) sets the robot, its scanner and Vmax for the worlds that do not name their own;
+    ``settings`` (``turning_point.parse_settings``'s, ``--settings``) the planner margins (default: the
+    default settings).
 
     Returns:
       (train set, validation set, config, gains with the setting's Vmax).
     """
     train_suites = resolve_suites(train, data_dir=data_dir)
     val_suites = resolve_suites(val, data_dir=data_dir)
-    cfg, gains = _setting(train_suites + val_suites, gains, max_time, robot)
+    cfg, gains = _setting(train_suites + val_suites, gains, max_time, robot, settings)
     val_set = _world_set(val_suites)
     # A world named in both is a validation world only: training never sees it.
     return _world_set(train_suites, frozenset(s.name for s in val_set.specs)), val_set, cfg, gains
@@ -120,9 +123,9 @@ def load_set(
 
 
 def _setting(
-    suites, gains: Gains, max_time: float | None, robot: RobotProfile | None = None
+    suites, gains: Gains, max_time: float | None, robot: RobotProfile | None = None, settings=None
 ) -> tuple[SimConfig, Gains]:
-    cfg = SimConfig()
+    cfg = SimConfig().replace(**(settings or {}))
     if robot is not None:
         cfg, gains = robot.apply(cfg, gains)
     cfg, gains = robot_setting([(s.label, s.specs) for s in suites], cfg, gains)

@@ -37,7 +37,8 @@ from optimise.objective import hard_objective
 from optimise.params import to_gains
 from turnpoint_jax.files import atomic_write, atomic_write_text
 from turnpoint_jax.gains_io import gains_to_dict, save_gains
-from turnpoint_jax.types import Gains, World
+from turnpoint_jax.turning_point import format_settings
+from turnpoint_jax.types import SETTINGS, Gains, SimConfig, World
 
 METHODS = ("grad", "cmaes", "random")
 HISTORY_COLUMNS = (
@@ -63,6 +64,14 @@ class Validation(NamedTuple):
 def _strong(tree):
     """Arrays as plain (strongly typed) device arrays, the form a restored checkpoint has."""
     return jax.tree.map(lambda x: jnp.asarray(np.asarray(x)), tree)
+
+
+def settings_text(cfg: SimConfig) -> str | None:
+    """The planner settings a run's gains file records (its ``"settings"``, as
+    ``turning_point.format_settings`` writes them), None for the default settings: the gains then run
+    with the settings they were tuned with."""
+    values = cfg.settings()
+    return None if values == SETTINGS["default"] else format_settings(values)
 
 
 def make_method(settings: RunSettings) -> Method:
@@ -334,7 +343,13 @@ class Tuner:
             val = self.validate(raw)
             prog = self._record(prog, raw, val)
             history[-1][3:6] = list(val)
-        save_gains(self.gains(prog.best_raw), self.folder / "gains.json", force=True, robot=self.s.robot)
+        save_gains(
+            self.gains(prog.best_raw),
+            self.folder / "gains.json",
+            force=True,
+            robot=self.s.robot,
+            settings=settings_text(self.s.cfg),
+        )
         atomic_write_text(self.folder / "history.csv", history_csv(history), force=True)
         plot_curves(self.folder.parent)
         time_, success, collision, step = prog.best

@@ -22,7 +22,7 @@ import pytest
 
 import turnpoint_jax
 from turnpoint_jax import cli
-from turnpoint_jax.cli.common import DefaultGains, tuned_gains
+from turnpoint_jax.cli.common import DefaultGains, DefaultSettings, tuned_gains
 from turnpoint_jax.gains_io import (
     DEFAULT_GAINS,
     PRESETS,
@@ -33,7 +33,7 @@ from turnpoint_jax.gains_io import (
     save_gains,
 )
 from turnpoint_jax.results import eval_table, format_table, summary, write_json_atomic
-from turnpoint_jax.types import Gains
+from turnpoint_jax.types import Gains, SimConfig
 
 from child import HANG_GUARD_S
 
@@ -355,6 +355,40 @@ def test_gains_tuned_for_another_robot_say_so(worlds):
     code, out, err = call(["run", str(worlds["room"]), "--gains", "barn", "--max-time", MAX_TIME])
     assert code == 0, err
     assert "gains barn were tuned for robot jackal; running them on robot gimor" in err
+
+
+def test_the_robots_and_horizon_a_header_names_are_the_worlds_own():
+    """A world that names its robot (BARN's Jackal) runs on it, and its time limit replaces the horizon:
+    the gains warning and the header's horizon say what runs (``evaluate.world_setting``)."""
+    from turnpoint_jax.cli.common import horizon_text, running_robots
+    from turnpoint_jax.robots import load_robot
+    from turnpoint_jax.world import world_from_dict
+
+    def spec(name, **meta):
+        return world_from_dict(
+            {"name": name, "bounds": [0, 0, 4, 3], "start": [0.6, 1.5, 0.0], "goal": [3.4, 1.5], "meta": meta}
+        )
+
+    barn = [spec(f"b{i}", robot_profile="jackal", time_limit_s=100.0) for i in range(2)]
+    plain = spec("p")
+    assert running_robots(barn, None) == ["jackal"]
+    assert running_robots(barn, load_robot("turtlebot3-burger")) == ["jackal"]
+    assert running_robots([*barn, plain], None) == ["gimor", "jackal"]
+    assert running_robots([plain], load_robot("mp-500")) == ["mp-500"] and running_robots(None, None) == [
+        "gimor"
+    ]
+    cfg = SimConfig.create(max_time=30.0)
+    assert horizon_text(barn, cfg) == "horizon 100 s (the worlds' own)"
+    assert horizon_text([*barn, plain], cfg) == "horizon 30 s (2 of the worlds their own: 100 s)"
+    assert horizon_text([plain], cfg) == "horizon 30 s"
+    # The barn gains on BARN's own robot: nothing to say; beside a world of the paper's robot: said.
+    args = argparse.Namespace(gains="barn", settings=DefaultSettings("default"))
+    for specs, said in ((barn, None), ([*barn, plain], "running them on robot gimor")):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            tuned_gains(args, None, specs)
+        assert ("were tuned for robot jackal" in err.getvalue()) == (said is not None)
+        assert said is None or said in err.getvalue()
 
 
 # ---------------------------------------------------------------------------------------------

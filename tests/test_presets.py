@@ -290,3 +290,81 @@ def test_packaged_preset_files_are_valid():
         preset = load_preset_file(Path(PACKAGED_FOLDER) / f"{name}.json")
         assert set(preset.provenance["settings"]) == set(PAPER_SETTINGS), name
         assert name not in PRESETS, name
+
+
+# ---------------------------------------------------------------------------------------------
+# Gains that name the planner settings they run with (the gains object's "settings").
+
+
+def test_format_settings_reads_back_and_takes_the_nearer_set():
+    from turnpoint_jax.turning_point import format_settings, parse_settings
+
+    cases = {
+        "default": "default",
+        "paper": "paper",
+        "default,passage_margin=0.05": "default,passage_margin=0.05",
+        "paper,corridor_margin=0.05": "paper,corridor_margin=0.05",  # one field from paper, six from default
+        "default,side_guard=off,turn_hold=0.125": "default,side_guard=off,turn_hold=0.125",
+    }
+    for text, expected in cases.items():
+        values = parse_settings(text)
+        assert format_settings(values) == expected
+        assert parse_settings(format_settings(values)) == values
+    odd = {**SimConfig().settings(), "clearance_brake": 0.1 + 0.2}  # not a short decimal
+    assert parse_settings(format_settings(odd)) == odd
+
+
+@pytest.mark.parametrize(
+    ("value", "problem"),
+    [
+        (3, "expected settings such as"),
+        ("papr", "unknown settings 'papr'"),
+        ("default,side_guard=-1", "side_guard"),
+    ],
+)
+def test_a_bad_settings_key_in_gains_is_one_error(tmp_path, value, problem):
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({**TUNED, "settings": value}))
+    with pytest.raises(GainsError) as info:
+        load_gains(str(path))
+    assert str(info.value).startswith(f"{path}: settings: ") and problem in str(info.value)
+
+
+def test_gains_that_name_settings_run_with_them_unless_settings_is_given(tmp_path, monkeypatch):
+    """A preset whose gains name their settings (as the barn preset does) runs with them when --settings is
+    not given, and a tuning run records its own settings in its gains file only when they are not the
+    default ones; --settings on the command line wins."""
+    from optimise.tune import settings_text
+    from turnpoint_jax.gains_io import load_gains_settings
+    from turnpoint_jax.turning_point import parse_settings
+
+    presets = tmp_path / "presets"
+    presets.mkdir()
+    text = "default,passage_margin=0.05,side_guard=off"
+    save_preset(
+        Gains.from_dict(TUNED), presets / "narrow.json", description="made up", provenance=provenance(),
+        settings=text,
+    )  # fmt: skip
+    monkeypatch.setenv(PRESETS_ENV, str(presets))
+    assert get_preset("narrow").settings == text and load_gains_settings("narrow") == text
+    assert load_gains_settings("paper-dm") is None and load_gains_settings(DEFAULT_GAINS) is None
+    assert settings_text(SimConfig()) is None
+    assert settings_text(SimConfig().replace(**parse_settings(text))) == text
+    code, out, _ = call(["gains", "show", "narrow"])
+    assert code == 0 and f"runs with --settings {text} (unless --settings is given)" in out
+
+    # The room of test_omitting_gains_uses_the_default_through_the_cli.
+    world = tmp_path / "room.json"
+    world.write_text(
+        json.dumps({"name": "room", "bounds": [0, 0, 4, 3], "start": [0.6, 1.5, 0.0], "goal": [3.4, 1.5]})
+    )
+    for extra, expected, shown in (
+        ([], parse_settings(text), text),
+        (["--settings", "default"], SimConfig().settings(), "default"),
+    ):
+        out_json = tmp_path / f"out{len(extra)}.json"
+        argv = ["run", str(world), "--gains", "narrow", "--max-time", "0.5", "--json", str(out_json), *extra]
+        code, out, err = call(argv)
+        assert code == 0, err
+        assert json.loads(out_json.read_text())["config"]["settings"] == expected
+        assert ["settings", shown] in [line.split() for line in out.splitlines()]

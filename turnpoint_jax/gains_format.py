@@ -111,6 +111,32 @@ def gains_robot(d: Any, source: str = "<dict>") -> str | None:
     return name
 
 
+#: Optional key of a gains object: the planner settings to run the gains with, a ``--settings`` text such
+#: as ``"default,passage_margin=0.05"`` (``turning_point.parse_settings``); absent: the default settings.
+SETTINGS_KEY = "settings"
+
+
+def gains_settings(d: Any, source: str = "<dict>") -> str | None:
+    """The planner settings a gains object says to run it with (its ``"settings"`` key), or None.
+
+    Raises:
+        GainsError: the key holds something ``--settings`` would refuse.
+    """
+    from turnpoint_jax.turning_point import parse_settings
+
+    if not isinstance(d, dict) or SETTINGS_KEY not in d:
+        return None
+    text = d[SETTINGS_KEY]
+    if not isinstance(text, str):
+        example = "'default,passage_margin=0.05'"
+        raise GainsError(source, SETTINGS_KEY, f"expected settings such as {example}, got {_type_name(text)}")
+    try:
+        parse_settings(text)
+    except ValueError as e:
+        raise GainsError(source, SETTINGS_KEY, str(e)) from None
+    return text
+
+
 def finite_number(source: str, key: str, raw: Any) -> float:
     """A parameter's value as a finite float (numpy scalars taken), or ``GainsError`` naming the problem.
 
@@ -136,9 +162,10 @@ def gains_from_dict(d: Any, source: str = "<dict>") -> Gains:
     if not isinstance(d, dict):
         raise GainsError(source, "(top level)", f"expected an object, got {_type_name(d)}")
     fields = Gains._fields
-    gains_robot(d, source)  # the optional "robot" key, checked
+    gains_robot(d, source)  # the optional "robot" and "settings" keys, checked
+    gains_settings(d, source)
     for key in d:
-        if key == ROBOT_KEY:
+        if key in (ROBOT_KEY, SETTINGS_KEY):
             continue
         if key not in fields:
             close = difflib.get_close_matches(str(key), fields, n=1)

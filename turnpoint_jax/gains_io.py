@@ -22,12 +22,14 @@ from turnpoint_jax.gains_format import (
     PRESET_DESCRIPTIONS,
     PRESETS,
     ROBOT_KEY,
+    SETTINGS_KEY,
     UNITS,
     GainsError,
     finite_number,
     format_gains_json,
     gains_from_dict,
     gains_robot,
+    gains_settings,
     gains_to_dict,
     scalar_item,
 )
@@ -93,24 +95,45 @@ def load_gains_robot(spec: str | os.PathLike) -> str | None:
     The paper's readings (``paper``, ``paper-dm``, ``paper-cm``) are for its robot, ``gimor``; a packaged
     preset or a gains file says so in its ``"robot"`` key; None when it does not.
     """
-    name = str(spec)
-    if name in PRESETS:
+    if str(spec) in PRESETS:
         return "gimor"
+    return _optional_key(spec, gains_robot, "robot")
+
+
+def load_gains_settings(spec: str | os.PathLike) -> str | None:
+    """The planner settings the gains ``spec`` names say to run with (a preset's or a gains file's
+    ``"settings"`` key, such as the ``barn`` preset's), or None: the default settings."""
+    if str(spec) in PRESETS:
+        return None
+    return _optional_key(spec, gains_settings, "settings")
+
+
+def _optional_key(spec: str | os.PathLike, read, attribute: str) -> str | None:
+    """One optional key of the gains object ``spec`` names: a packaged preset's ``attribute`` (read when
+    it was loaded), else the key of a gains file read by ``read`` (``gains_robot`` or ``gains_settings``);
+    None for anything else."""
+    name = str(spec)
     packaged = presets.find_preset(name)
     if packaged is not None:
-        return packaged.robot
+        return getattr(packaged, attribute)
     path = Path(name)
     if not path.is_file():
         return None
     data = read_json_file(path, GainsError, allow_constants=False)
-    return gains_robot(data["gains"] if presets.is_preset_object(data) else data, name)
+    return read(data["gains"] if presets.is_preset_object(data) else data, name)
 
 
 def save_gains(
-    gains: Gains, path: str | os.PathLike, *, force: bool = False, robot: str | None = None
+    gains: Gains,
+    path: str | os.PathLike,
+    *,
+    force: bool = False,
+    robot: str | None = None,
+    settings: str | None = None,
 ) -> None:
     """Write ``gains`` as a gains JSON file, atomically (temp file in the same folder, then rename);
-    ``robot`` names the robot profile they were tuned for (the file's ``"robot"`` key).
+    ``robot`` names the robot profile they were tuned for (the file's ``"robot"`` key), ``settings`` the
+    planner settings to run them with (its ``"settings"`` key; None: the default settings).
 
     Raises:
         FileExistsError: ``path`` exists and ``force`` is False.
@@ -122,5 +145,7 @@ def save_gains(
     values: dict[str, Any] = dict(gains_to_dict(gains))
     if robot is not None:
         values[ROBOT_KEY] = robot
+    if settings is not None:
+        values[SETTINGS_KEY] = settings
     gains_from_dict(values, source=str(path))
     atomic_write_text(path, json.dumps(values, indent=2, allow_nan=False) + "\n", force=force)

@@ -679,3 +679,22 @@ def parse_settings(text: str) -> dict[str, float | None]:
             raise ValueError(f"{field}: expected {unit} from 0 to {limit:g}, or 'off', got {raw!r}")
         values[field] = value
     return values
+
+
+def format_settings(values: dict[str, float | None]) -> str:
+    """The ``--settings`` text of planner margins ``values`` (every margin field): a set name and the
+    overrides of the fields that differ from it, from whichever of "default" and "paper" needs fewer
+    ("default" on a tie). ``parse_settings`` reads it back to ``values`` exactly.
+    """
+    from turnpoint_jax.types import SETTINGS
+
+    texts = []
+    for name in ("default", "paper"):
+        base = SETTINGS[name]
+        overrides = [
+            f"{field}={'off' if value is None else repr(float(value))}"
+            for field, value in values.items()
+            if value != base[field]
+        ]
+        texts.append(",".join([name, *overrides]))
+    return min(texts, key=lambda t: t.count(","))  # min keeps the first of equals: "default"

@@ -13,7 +13,7 @@ from pathlib import Path
 from turnpoint_jax import arguments
 from turnpoint_jax import planner as planners_registry
 from turnpoint_jax.evaluate import DEFAULT_CHUNK, world_setting
-from turnpoint_jax.gains_io import DEFAULT_GAINS, load_gains, load_gains_robot
+from turnpoint_jax.gains_io import DEFAULT_GAINS, load_gains, load_gains_robot, load_gains_settings
 from turnpoint_jax.presets import preset_names
 from turnpoint_jax.results import check_output_path, robot_dict
 from turnpoint_jax.robots import DEFAULT_ROBOT, RobotProfile, load_robot, robot_names
@@ -121,6 +121,11 @@ class DefaultGains(str):
     """The ``--gains`` default, told apart from the same name given on the command line."""
 
 
+class DefaultSettings(str):
+    """The ``--settings`` default, told apart from the same name given on the command line: it gives
+    way to the settings the gains name (``tuned_gains``)."""
+
+
 def planner_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--planner",
@@ -163,9 +168,32 @@ def robot_arg(args: argparse.Namespace) -> RobotProfile | None:
     return profile
 
 
-def tuned_gains(args: argparse.Namespace, profile: RobotProfile | None) -> Gains:
+def running_robots(specs: Sequence[WorldSpec] | None, profile: RobotProfile | None) -> list[str]:
+    """The robots ``specs`` run on, sorted: each world's own (``meta.robot_profile``, BARN's Jackal), else
+    ``--robot``'s, else the default; with no worlds given, ``--robot``'s or the default."""
+    from turnpoint_jax.evaluate import robot_profile
+
+    base = DEFAULT_ROBOT if profile is None else profile.name
+    if not specs:
+        return [base]
+    return sorted({p.name if (p := robot_profile(s)) is not None else base for s in specs})
+
+
+def gains_settings_default(args: argparse.Namespace) -> None:
+    """Without ``--settings``, ``args.settings`` becomes the settings ``args.gains`` name (a preset's or
+    a gains file's ``"settings"``, such as the ``barn`` preset's), when they name any."""
+    if isinstance(getattr(args, "settings", None), DefaultSettings):
+        own = load_gains_settings(args.gains)
+        if own is not None:
+            args.settings = own
+
+
+def tuned_gains(
+    args: argparse.Namespace, profile: RobotProfile | None, specs: Sequence[WorldSpec] | None = None
+) -> Gains:
     """The gains ``--gains`` names, or with ``--robot`` and no ``--gains`` the robot's tuned preset; a note
-    on stderr when they were tuned for another robot than the one they run on."""
+    on stderr when they were tuned for another robot than one they run on (``running_robots``: a world
+    that names its own robot runs on it)."""
     said = False
     if profile is not None and isinstance(args.gains, DefaultGains):
         if profile.gains is not None:
@@ -177,10 +205,12 @@ def tuned_gains(args: argparse.Namespace, profile: RobotProfile | None) -> Gains
             )
             said = True
     gains = load_gains(args.gains)
+    gains_settings_default(args)
     tuned_for = load_gains_robot(args.gains)
-    running = DEFAULT_ROBOT if profile is None else profile.name
-    if tuned_for is not None and tuned_for != running and not said:
-        warn(f"gains {args.gains} were tuned for robot {tuned_for}; running them on robot {running}")
+    others = [name for name in running_robots(specs, profile) if name != tuned_for]
+    if tuned_for is not None and others and not said:
+        robots = f"robot {others[0]}" if len(others) == 1 else f"robots {', '.join(others)}"
+        warn(f"gains {args.gains} were tuned for robot {tuned_for}; running them on {robots}")
     if profile is not None and (note := profile.rd_note(float(gains.RD), str(args.gains))) is not None:
         warn(note)
     return gains
@@ -201,12 +231,25 @@ def report_robot(specs, cfg: SimConfig, params, profile: RobotProfile | None) ->
     return {**robot_dict(cfg, base), "worlds_with_their_own_robot": sorted(n for n in named if n)}
 
 
+def horizon_text(specs: Sequence[WorldSpec], cfg: SimConfig) -> str:
+    """A header's 'horizon H s': ``cfg``'s, and the time limits of the worlds that set their own
+    (``meta.time_limit_s``, BARN's 100 s), which replace it (``evaluate.world_setting``)."""
+    own = [float(s.meta["time_limit_s"]) for s in specs if s.meta.get("time_limit_s") is not None]
+    limits = ", ".join(f"{x:g}" for x in sorted(set(own)))
+    if own and len(own) == len(specs):
+        return f"horizon {limits} s (the worlds' own)"
+    text = f"horizon {cfg.rollout.max_time:g} s"
+    return f"{text} ({len(own)} of the worlds their own: {limits} s)" if own else text
+
+
 def with_robot(profile: RobotProfile | None, cfg: SimConfig, params):
     """``cfg`` and ``params`` for the robot (unchanged without ``--robot``)."""
     return (cfg, params) if profile is None else profile.apply(cfg, params)
 
 
-def planner_params(args: argparse.Namespace, profile: RobotProfile | None = None):
+def planner_params(
+    args: argparse.Namespace, profile: RobotProfile | None = None, specs: Sequence[WorldSpec] | None = None
+):
     """The parameters ``--gains`` names for ``--planner``: gains for tps (``tuned_gains``), else the
     baseline's parameters (its defaults unless ``--gains`` was given); ``args.gains`` is set to the name
     they go by."""
@@ -214,7 +257,7 @@ def planner_params(args: argparse.Namespace, profile: RobotProfile | None = None
 
     planner = args.planner
     if planners_registry.get(planner).tuned_presets:
-        return tuned_gains(args, profile)
+        return tuned_gains(args, profile, specs)
     given = not isinstance(args.gains, DefaultGains)
     params = load_params(planner, args.gains if given else None)
     if not given:
@@ -315,10 +358,11 @@ def settings_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--settings",
         type=settings_arg,
-        default="default",
+        default=DefaultSettings("default"),
         metavar="paper|default",
         help="planner margins: 'default' (measured, docs/margins.md) or 'paper' (the method as printed); "
-        "',FIELD=VALUE' overrides one margin (in its unit, or 'off')",
+        "',FIELD=VALUE' overrides one margin (in its unit, or 'off') (default: the settings the gains "
+        "name, as the barn preset does, else 'default')",
     )
 
 

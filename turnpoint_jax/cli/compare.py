@@ -13,6 +13,7 @@ from turnpoint_jax.cli.common import (
     batch_options,
     check_outputs,
     check_world_settings,
+    horizon_text,
     output_options,
     planner_list,
     report_robot,
@@ -68,7 +69,7 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
     params, names = {}, {}
     for name in planners:  # --gains is the turning-point method's; the baselines run their defaults
         if name in tuned:
-            params[name] = tuned_gains(args, profile)
+            params[name] = tuned_gains(args, profile, [s for u in suites for s in u.specs])
             names[name] = args.gains
         else:
             params[name], names[name] = default_params(name), DEFAULT_PARAMS
@@ -78,6 +79,7 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
         robot_cfg, params[name] = with_robot(profile, cfg, params[name])
     cfg = robot_cfg
     suites = check_world_settings(suites, cfg, params[planners[0]], None)
+    specs = [s for u in suites for s in u.specs]  # the worlds that run
     n = sum(len(s.specs) for s in suites)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     report, timing = compare(
@@ -92,13 +94,11 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
         warn=warn,
     )
     report["config"]["settings"] = cfg.settings()
-    report["config"]["robot"] = report_robot(
-        [s for u in suites for s in u.specs], cfg, params[planners[0]], profile
-    )
+    report["config"]["robot"] = report_robot(specs, cfg, params[planners[0]], profile)
     runs = ", ".join(f"{p} {timing[p]['seconds']:.1f} s" for p in planners)
     gains = f", gains {args.gains}, settings {args.settings}" if tuned else ""
     print(
-        f"planners {','.join(planners)}{gains}, horizon {cfg.rollout.max_time:g} s, "
+        f"planners {','.join(planners)}{gains}, {horizon_text(specs, cfg)}, "
         f"{n} worlds in {len(suites)} suite(s): {runs}",
         file=out,
     )

@@ -18,6 +18,7 @@ from turnpoint_jax.cli.common import (
     check_outputs,
     check_world_settings,
     distributed_options,
+    horizon_text,
     output_options,
     planner_option,
     planner_params,
@@ -95,13 +96,14 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
     skipped: list[WorldError] | None = [] if args.skip_invalid else None
     suites = resolve_suites(world_args, data_dir=args.data, skipped=skipped)
     profile = robot_arg(args)
-    gains = planner_params(args, profile)
+    gains = planner_params(args, profile, [s for u in suites for s in u.specs])
     journal_file, rewrite = _journal_outputs(args)
     if is_writer():  # with several processes, process 0 alone prints and writes
         check_outputs(args.force, args.json, args.plot, args.csv, journal=journal_file, rewrite=rewrite)
     cfg, gains = with_robot(profile, sim_config(args.max_time, record=False, settings=args.settings), gains)
     cfg = cfg.replace(planner=args.planner)
     suites = check_world_settings(suites, cfg, gains, skipped)
+    specs = [s for u in suites for s in u.specs]  # the worlds that run
     for e in skipped or []:
         warn(f"skipped {e}")
     n = sum(len(s.specs) for s in suites)
@@ -124,7 +126,7 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         if journal is not None:
             journal.close()  # kept until the outputs are written: an interrupted run resumes from it
     report["config"]["settings"] = cfg.settings()
-    report["config"]["robot"] = report_robot([s for u in suites for s in u.specs], cfg, gains, profile)
+    report["config"]["robot"] = report_robot(specs, cfg, gains, profile)
     if skipped is not None:
         report["skipped"] = [{"source": e.source, "reason": str(e)} for e in skipped]
     flagged = [w for w in report["worlds"] if "non_finite" in w]
@@ -140,7 +142,7 @@ def _evaluate(world_args: Sequence[str], args: argparse.Namespace, out: TextIO) 
         else f"planner {args.planner}, params {args.gains}"
     )
     print(
-        f"{which}, horizon {cfg.rollout.max_time:g} s, "
+        f"{which}, {horizon_text(specs, cfg)}, "
         f"{n} worlds in {len(suites)} suite(s): "
         f"{timing['seconds']:.1f} s, {timing['worlds_per_s']:.1f} worlds/s, "
         f"{timing['world_steps_per_s']:,.0f} world-steps/s",

@@ -56,6 +56,8 @@ def cmd_gains(args: argparse.Namespace, out: TextIO) -> int:
     print(f"gains {args.name}" + (f" ({preset.source}): {preset.description}" if preset else ""), file=out)
     for key, value in d.items():
         print(f"  {key.ljust(width)} = {value:<10g} [{UNITS[key]}]", file=out)
+    if preset is not None and preset.settings is not None:
+        print(f"  runs with --settings {preset.settings} (unless --settings is given)", file=out)
     if preset is not None and preset.provenance:
         print(provenance_text(preset.provenance), file=out, end="")
     return 0

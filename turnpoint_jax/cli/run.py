@@ -124,7 +124,7 @@ def cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     if rest:
         raise CliError(f"{args.world}: holds {len(rest) + 1} worlds; 'run' takes one (use 'eval' for many)")
     profile = robot_arg(args)
-    gains = planner_params(args, profile)
+    gains = planner_params(args, profile, [spec])
     check_outputs(args.force, args.json, args.plot, animate_path=args.animate)
     if args.plot_step is not None and args.plot is None:
         raise CliError("--plot-step needs --plot")

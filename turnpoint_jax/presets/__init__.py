@@ -6,7 +6,8 @@ file ``NAME.json`` in this folder (``default``, once this project's tuner has pr
 object::
 
     {"description": "one line for 'turnpoint gains'",
-     "gains": {"k1": ..., "k2": ..., ...},            # every field of Gains, as in a gains file
+     "gains": {"k1": ..., "k2": ..., ...},            # every field of Gains, as in a gains file (and
+                                                    # optionally "robot" and "settings")
      "provenance": {
         "command": "the exact command that produced the gains",
         "date": "YYYY-MM-DD",
@@ -38,9 +39,11 @@ from turnpoint_jax.gains_format import (
     PRESET_DESCRIPTIONS,
     PRESETS,
     ROBOT_KEY,
+    SETTINGS_KEY,
     GainsError,
     gains_from_dict,
     gains_robot,
+    gains_settings,
     gains_to_dict,
 )
 from turnpoint_jax.types import Gains, SimConfig
@@ -90,6 +93,7 @@ class Preset:
     provenance: dict[str, Any]  # JSON-like facts: the command, suites, date, figures, settings
     source: str  # the file it was read from, or "built-in"
     robot: str | None = None  # the robot profile the gains were tuned for (the gains object's "robot")
+    settings: str | None = None  # planner settings to run them with (the gains object's "settings")
 
 
 def preset_folder(folder: str | os.PathLike | None = None) -> Path:
@@ -178,9 +182,14 @@ def preset_from_dict(d: Any, name: str, source: str) -> Preset:
     except GainsError as e:
         raise GainsError(source, f"gains.{e.field}", e.problem) from None
     provenance = check_provenance(d["provenance"], source)
-    robot = gains_robot(d["gains"], source)
     return Preset(
-        name=name, description=description, gains=gains, provenance=provenance, source=source, robot=robot
+        name=name,
+        description=description,
+        gains=gains,
+        provenance=provenance,
+        source=source,
+        robot=gains_robot(d["gains"], source),
+        settings=gains_settings(d["gains"], source),
     )
 
 
@@ -314,10 +323,16 @@ def make_provenance(
 
 
 def format_preset_json(
-    gains: Gains, *, description: str, provenance: dict[str, Any], robot: str | None = None
+    gains: Gains,
+    *,
+    description: str,
+    provenance: dict[str, Any],
+    robot: str | None = None,
+    settings: str | None = None,
 ) -> str:
     """A preset file's text, checked to load back (``load_preset_file``) to the same gains; ``robot``
-    names the robot profile they were tuned for.
+    names the robot profile they were tuned for, ``settings`` the planner settings to run them with (a
+    ``--settings`` text; None: the default settings).
 
     Raises:
         GainsError: invalid gains, description or provenance, or provenance that is not JSON.
@@ -325,6 +340,8 @@ def format_preset_json(
     values: dict[str, Any] = dict(gains_to_dict(gains))
     if robot is not None:
         values[ROBOT_KEY] = robot
+    if settings is not None:
+        values[SETTINGS_KEY] = settings
     d = {"description": description, "gains": values, "provenance": provenance}
     try:
         text = json.dumps(d, indent=2, allow_nan=False) + "\n"
@@ -342,8 +359,9 @@ def save_preset(
     provenance: dict[str, Any],
     force: bool = False,
     robot: str | None = None,
+    settings: str | None = None,
 ) -> None:
-    """Write a preset file atomically after checking that it loads back (``robot``: as
+    """Write a preset file atomically after checking that it loads back (``robot``, ``settings``: as
     ``format_preset_json``).
 
     Raises:
@@ -354,7 +372,9 @@ def save_preset(
     if path.exists() and not force:
         raise FileExistsError(f"{path}: exists (pass force=True to overwrite)")
     try:
-        text = format_preset_json(gains, description=description, provenance=provenance, robot=robot)
+        text = format_preset_json(
+            gains, description=description, provenance=provenance, robot=robot, settings=settings
+        )
     except GainsError as e:
         raise GainsError(str(path), e.field, e.problem) from None
     atomic_write_text(path, text, force=force)
