@@ -41,7 +41,6 @@ from typing import NamedTuple
 
 import jax
 import numpy as np
-from scipy.stats import rankdata
 
 from optimise.batches import clip_worlds, row_losses, world_gradients
 
@@ -61,6 +60,8 @@ def signed_ranks(diff: np.ndarray) -> np.ndarray:
     does in evolution strategies, while the sign keeps the estimate odd in eps (the two sides of a pair
     swapped give the same direction); the rank order of |diff| keeps the largest changes the heaviest.
     """
+    from scipy.stats import rankdata  # here, not at the top: scipy.stats takes ~0.9 s to import
+
     diff = np.asarray(diff, np.float64)
     ranks = rankdata(np.abs(diff), method="average").reshape(diff.shape)  # ties share their mean rank
     return np.sign(diff) * ranks / diff.size

@@ -116,6 +116,17 @@ def _release_compiled_programs():
         _LIBC.malloc_trim(0)
 
 
+@pytest.fixture(autouse=True)
+def _traced_programs_off_after_each_test():
+    """An in-process ``cli.main`` keeps traced programs (``turnpoint_jax/programs.py``) in the session's
+    cache folder, as the command line does; the Python API does not, so they are turned off again after
+    the test, and no later test's traces depend on which CLI test ran before it in the worker."""
+    yield
+    from turnpoint_jax import programs
+
+    programs.enable(None)
+
+
 def _glibc():
     """glibc, for ``malloc_trim``; None on other C libraries and systems."""
     import ctypes

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import jax
 
-from turnpoint_jax import compile_cache
+from turnpoint_jax import compile_cache, programs
 
 from child import HANG_GUARD_S
 
@@ -57,7 +57,25 @@ def test_a_second_call_loads_the_programs_the_first_compiled(tmp_path):
         runs.append(proc.stderr)
     entries = [p for p in folder.iterdir() if p.is_file()]
     assert entries, "the first call wrote nothing to the cache"
-    hit = "Persistent compilation cache hit for 'jit__simulate'"
-    assert hit not in runs[0] and "Finished XLA compilation of jit(_simulate)" in runs[0]
-    # The second call loaded the rollout's program instead of compiling it again.
-    assert hit in runs[1]
+    assert list((folder / "traced").glob("*.jaxprogram")), "the first call kept no traced program"
+    hit = "Persistent compilation cache hit for 'jit_kept_simulate'"
+    traced = "Finished tracing traced_simulate"
+    assert hit not in runs[0] and "Finished XLA compilation of jit(kept_simulate)" in runs[0]
+    assert traced in runs[0]
+    # The second call loaded the traced rollout instead of tracing it again, and its compiled program
+    # instead of compiling it again.
+    assert traced not in runs[1] and hit in runs[1]
+
+
+def test_traced_programs_go_in_jax_own_folder_too(tmp_path):
+    # (Beside the command line's own folder: the subprocess test above, which finds them in xla/traced.)
+    before = jax.config.jax_compilation_cache_dir
+    try:
+        # JAX's own folder is left to JAX, and the traced programs go in its subfolder.
+        assert compile_cache.enable({"JAX_COMPILATION_CACHE_DIR": str(tmp_path / "own")}) is None
+        assert programs.folder() == tmp_path / "own" / "traced"
+        assert compile_cache.enable({"TURNPOINT_CACHE_DIR": "off"}) is None
+        assert programs.folder() is None
+        assert jax.config.jax_compilation_cache_dir == before  # neither touched JAX's setting
+    finally:
+        programs.enable(None)

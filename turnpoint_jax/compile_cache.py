@@ -5,14 +5,16 @@ a second ``turnpoint run`` or ``eval`` of the same setting loads its compiled pr
 instead of compiling them again (README, 'Compile once per machine'). The folder is, in this order:
 
 * none, when ``JAX_COMPILATION_CACHE_DIR`` is set: JAX then uses that folder, and this module leaves
-  JAX's own setting alone;
+  JAX's own setting alone (traced programs still go in its ``traced`` subfolder);
 * ``$TURNPOINT_CACHE_DIR``; ``off`` (or ``0``, ``none``, empty) turns the cache off;
 * ``$XDG_CACHE_HOME/turnpoint-jax/xla``, else ``~/.cache/turnpoint-jax/xla``.
 
-Several processes may share the folder (JAX writes each entry under its own key; a half-written entry
-that another process reads is a warning from JAX and a fresh compilation, never a wrong program). A
-folder that cannot be made or written is one warning line, and the command runs without the cache. The
-Python API never turns the cache on by itself: ``enable()`` does, or JAX's own settings.
+Beside the compiled programs, the ``traced`` subfolder keeps the traced programs (``programs.py``), so
+that a warm call neither compiles nor traces the rollout. Several processes may share the folder (JAX
+writes each entry under its own key; a half-written entry that another process reads is a warning from
+JAX and a fresh compilation, never a wrong program). A folder that cannot be made or written is one
+warning line, and the command runs without the cache. The Python API never turns the cache on by
+itself: ``enable()`` does, or JAX's own settings.
 """
 
 from __future__ import annotations
@@ -42,10 +44,15 @@ def enable(environ: Mapping[str, str] = os.environ, warn: Callable[[str], None] 
     """Turn JAX's persistent compilation cache on in ``cache_folder(environ)``; returns the folder used.
 
     A folder that cannot be made or written is reported through ``warn`` (one line) and the cache stays
-    off: None is returned, as it is when the cache is off or JAX's own setting stands.
+    off: None is returned, as it is when the cache is off or JAX's own setting stands. Traced programs
+    (``programs``) are kept in the ``traced`` subfolder of the folder in use, JAX's own included.
     """
+    from turnpoint_jax import programs
+
     folder = cache_folder(environ)
     if folder is None:
+        own = environ.get("JAX_COMPILATION_CACHE_DIR")
+        programs.enable(Path(own).expanduser() / programs.SUBFOLDER if own else None, warn=warn)
         return None
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -55,8 +62,10 @@ def enable(environ: Mapping[str, str] = os.environ, warn: Callable[[str], None] 
         if warn is not None:
             reason = e.strerror or type(e).__name__
             warn(f"compilation cache {folder}: {reason}; compiling without it (set {ENV} to move it)")
+        programs.enable(None)
         return None
     import jax
 
     jax.config.update("jax_compilation_cache_dir", str(folder))
+    programs.enable(folder / programs.SUBFOLDER, warn=warn)
     return folder

@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from turnpoint_jax import programs
 from turnpoint_jax.geometry import safe_norm
 from turnpoint_jax.observe import observe
 from turnpoint_jax.planner import Plan
@@ -271,7 +272,7 @@ def advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) ->
     chunk, collect the finished rollouts, put new worlds in their slots, and run on (``evaluate`` does).
     The horizon is the one ``init_states`` put in the states; one program serves every horizon.
     """
-    return _advance(states, worlds, gains, cfg=program_config(cfg))
+    return programs.call(_advance, (states, worlds, gains), {"cfg": program_config(cfg)})
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -286,7 +287,8 @@ def _advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) -
 
 def init_states(worlds: World, keys: Array, *, cfg: SimConfig) -> SimState:
     """``init_state`` of a batch of worlds (keys (B, 2)) for ``cfg.planner``, ``cfg.num_steps`` each."""
-    return _init_states(worlds, keys, jnp.int32(cfg.num_steps), cfg=program_config(cfg))
+    args = (worlds, keys, jnp.int32(cfg.num_steps))
+    return programs.call(_init_states, args, {"cfg": program_config(cfg)})
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -294,7 +296,14 @@ def _init_states(worlds: World, keys: Array, horizon: Array, *, cfg: SimConfig) 
     return jax.vmap(lambda w, k: init_state(w, k, cfg, horizon=horizon))(worlds, keys)
 
 
-results = jax.jit(jax.vmap(result))
+def results(states: SimState) -> Result:
+    """``result`` of a batch of states (leading axis B), one program per batch shape."""
+    return programs.call(_results, (states,), {})
+
+
+@jax.jit
+def _results(states: SimState) -> Result:
+    return jax.vmap(result)(states)
 
 
 @functools.partial(jax.jit, static_argnames=("cfg", "gains_batched"))
@@ -351,4 +360,5 @@ def simulate(
     gains = jax.tree.map(lambda g: jnp.asarray(g, worlds.start.dtype), gains)
     horizon = jnp.int32(cfg.num_steps)
     program = cfg if cfg.rollout.record else program_config(cfg)
-    return _simulate(worlds, gains, keys, horizon, cfg=program, gains_batched=gains_batched)
+    statics = {"cfg": program, "gains_batched": gains_batched}
+    return programs.call(_simulate, (worlds, gains, keys, horizon), statics)
