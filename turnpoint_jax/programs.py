@@ -13,7 +13,8 @@ holds every field) and the tree, shapes and dtypes of its arguments. Anything th
 runs the plain way: tracers among the arguments (a gradient or a ``vmap`` over the call), more than one
 device (sharded batches), a static argument whose ``repr`` names an object's address, a program that
 cannot be exported. A file that cannot be read back is one warning and a fresh trace; files are written
-whole (temporary file, then rename), so processes may share the folder.
+whole (temporary file, then rename), so processes may share the folder. A kept file is read with
+``pickle``: the folder is trusted as the compiled executables beside it are (the user's own cache).
 
 The command line turns this on with the compilation cache (``compile_cache.enable``), in the ``traced``
 folder beside the compiled programs; the Python API leaves it off unless ``enable`` is called.
@@ -173,6 +174,7 @@ def _export(fn: Callable, args: tuple, statics: Mapping[str, Any], path: Path) -
         blob = pickle.dumps({"exported": exported.serialize(), "out_tree": trees[-1]})
     except Exception:  # noqa: BLE001 - any program that cannot be exported runs the plain way
         return None
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -181,6 +183,8 @@ def _export(fn: Callable, args: tuple, statics: Mapping[str, Any], path: Path) -
         os.replace(tmp, path)
     except OSError as e:
         _warn(f"traced programs {path.parent}: {e.strerror or type(e).__name__}; this one is not kept")
+        if tmp is not None and os.path.exists(tmp):
+            os.remove(tmp)
     return _wrap(exported, trees[-1], fn)
 
 
