@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from turnpoint_jax import programs
+from turnpoint_jax import planner, programs
 from turnpoint_jax.gains_io import DEFAULT_GAINS, load_gains
 from turnpoint_jax.types import SimConfig
 from turnpoint_jax.world import pack_worlds, world_from_dict
@@ -125,3 +125,20 @@ def test_the_source_hash_covers_every_source_file(tmp_path):
     changed = programs.tree_hash(copy)
     (copy / "robots" / "extra.py").write_text("")  # a new, empty file
     assert len({programs.source_hash(), changed, programs.tree_hash(copy)}) == 3
+
+
+def test_code_from_outside_the_package_runs_the_plain_way(keeping):
+    folder, said = keeping
+    double = jax.jit(lambda x: 2.0 * x)  # defined here, in the tests: the source hash does not read it
+    assert float(programs.call(double, (jnp.float32(2.0),), {})) == 4.0
+    # A package function whose trace runs code from outside (a user's planner's act): the plain call.
+    gains = jax.tree.map(lambda g: jnp.asarray(g, jnp.float32), GAINS)
+    args = (WORLDS, gains, rollout.default_keys(1), jnp.int32(CFG.num_steps))
+    statics = {"cfg": rollout.program_config(CFG), "gains_batched": False}
+    outside, _ = programs.call(rollout._simulate, args, statics, uses=(double,))
+    _same(outside, rollout._simulate(*args, **statics)[0])
+    assert not list(folder.iterdir()) and not said  # nothing kept, nothing said
+    # The built-in planners' code is the package's, so their rollouts are kept.
+    for name in planner.names():
+        assert programs._ours(planner.get(name).init) and programs._ours(planner.get(name).act), name
+    assert not programs._ours(double) and not programs._ours(_same)

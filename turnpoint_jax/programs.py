@@ -11,10 +11,13 @@ file of ``turnpoint_jax``), the JAX and jaxlib versions, the backend, the JAX se
 trace (dtypes, precision, random bits), the function, its static arguments' ``repr`` (a ``SimConfig``'s
 holds every field) and the tree, shapes and dtypes of its arguments. Anything the key cannot vouch for
 runs the plain way: tracers among the arguments (a gradient or a ``vmap`` over the call), more than one
-device (sharded batches), a static argument whose ``repr`` names an object's address, a program that
-cannot be exported. A file that cannot be read back is one warning and a fresh trace; files are written
-whole (temporary file, then rename), so processes may share the folder. A kept file is read with
-``pickle``: the folder is trusted as the compiled executables beside it are (the user's own cache).
+device (sharded batches), a static argument whose ``repr`` names an object's address, a planner
+registered from outside the package (its source is not in the key), a program that cannot be exported.
+The key reads the source files, not the running code: a traced function replaced at run time (a patched
+module in a test) is not seen, so keep programs off while doing that (the Python API has them off). A
+file that cannot be read back is one warning and a fresh trace; files are written whole (temporary
+file, then rename), so processes may share the folder. A kept file is read with ``pickle``: the folder
+is trusted as the compiled executables beside it are (the user's own cache).
 
 The command line turns this on with the compilation cache (``compile_cache.enable``), in the ``traced``
 folder beside the compiled programs; the Python API leaves it off unless ``enable`` is called.
@@ -117,11 +120,19 @@ def program_key(fn: Callable, args: tuple, statics: Mapping[str, Any]) -> str | 
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
-def call(fn: Callable, args: tuple, statics: Mapping[str, Any]):
+def _ours(f: Callable) -> bool:
+    """``f`` is defined in this package, so the source hash covers it."""
+    return (getattr(f, "__module__", None) or "").split(".")[0] == __name__.split(".")[0]
+
+
+def call(fn: Callable, args: tuple, statics: Mapping[str, Any], uses: tuple[Callable, ...] = ()):
     """``fn(*args, **statics)``, from the program kept on disk when there is one (and kept there when
-    there is not); the plain call when keeping is off or the call cannot be keyed (module docstring)."""
+    there is not); the plain call when keeping is off or the call cannot be keyed (module docstring).
+    ``uses``: functions the trace calls that the caller chose (a registered planner's ``init`` and
+    ``act``); one defined outside this package (a user's own planner, whose source the key does not
+    read) makes it the plain call."""
     where = folder()
-    if where is None or jax.device_count() != 1:
+    if where is None or jax.device_count() != 1 or not all(_ours(f) for f in (fn, *uses)):
         return fn(*args, **statics)
     key = program_key(fn, args, statics)
     if key is None:

@@ -272,7 +272,8 @@ def advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) ->
     chunk, collect the finished rollouts, put new worlds in their slots, and run on (``evaluate`` does).
     The horizon is the one ``init_states`` put in the states; one program serves every horizon.
     """
-    return programs.call(_advance, (states, worlds, gains), {"cfg": program_config(cfg)})
+    statics = {"cfg": program_config(cfg)}
+    return programs.call(_advance, (states, worlds, gains), statics, uses=_planner_code(cfg))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -285,10 +286,16 @@ def _advance(states: SimState, worlds: World, gains: Gains, *, cfg: SimConfig) -
     return states
 
 
+def _planner_code(cfg: SimConfig) -> tuple:
+    """The functions of ``cfg.planner`` that a rollout traces (for ``programs.call``)."""
+    planner = get_planner(cfg.planner)
+    return (planner.init, planner.act)
+
+
 def init_states(worlds: World, keys: Array, *, cfg: SimConfig) -> SimState:
     """``init_state`` of a batch of worlds (keys (B, 2)) for ``cfg.planner``, ``cfg.num_steps`` each."""
     args = (worlds, keys, jnp.int32(cfg.num_steps))
-    return programs.call(_init_states, args, {"cfg": program_config(cfg)})
+    return programs.call(_init_states, args, {"cfg": program_config(cfg)}, uses=_planner_code(cfg))
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
@@ -361,4 +368,4 @@ def simulate(
     horizon = jnp.int32(cfg.num_steps)
     program = cfg if cfg.rollout.record else program_config(cfg)
     statics = {"cfg": program, "gains_batched": gains_batched}
-    return programs.call(_simulate, (worlds, gains, keys, horizon), statics)
+    return programs.call(_simulate, (worlds, gains, keys, horizon), statics, uses=_planner_code(cfg))
