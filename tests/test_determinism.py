@@ -14,7 +14,7 @@ from turnpoint_jax.evaluate import Suite, evaluate, run_worlds
 from turnpoint_jax.generators import worlds_from_spec
 from turnpoint_jax.rollout import simulate
 from turnpoint_jax.types import Gains, Result, SimConfig
-from turnpoint_jax.world import capacity_class, expand_world_args, pack_worlds
+from turnpoint_jax.world import capacity_class, expand_world_args, pack_worlds, world_from_dict
 
 CFG = SimConfig.create(num_beams=61, max_time=8.0)
 GAINS = Gains.paper_dm()
@@ -86,6 +86,45 @@ def test_an_eval_row_does_not_depend_on_the_other_suites(pool):
     alone, _ = evaluate([a], GAINS, CFG, chunk=4, shortest=False)
     together, _ = evaluate([b, a], GAINS, CFG, chunk=4, shortest=False)
     assert together["worlds"][len(pool) - 4 :] == alone["worlds"]
+
+
+def test_the_tail_of_a_stream_goes_on_in_a_smaller_batch_with_the_same_results(monkeypatch):
+    """Once no world waits and few slots still run, ``run_worlds`` moves the running rollouts into a
+    smaller batch. Eight empty rooms whose goals lie 0.3-2.4 m away (arrivals spread over the 8 s horizon,
+    checked every 20 steps), streamed through 8 slots: with the thresholds lowered so that the batch goes
+    8 -> 4 -> 2 slots, every result is the one of the stream that never moves, bit for bit."""
+    import importlib
+
+    from scenes import room
+
+    stream = importlib.import_module("turnpoint_jax.evaluate")
+    cfg = SimConfig.create(num_beams=61, max_time=8.0, chunk_steps=20)
+    specs = [world_from_dict(room(f"goal_{i}", [1.0, 2.0, 0.0], [1.3 + 0.3 * i, 2.0])) for i in range(8)]
+    assert len({capacity_class(s) for s in specs}) == 1
+    batches: list[int] = []
+    real = stream.advance
+
+    def recorded(states, worlds, gains, *, cfg):
+        batches.append(int(worlds.start.shape[0]))
+        return real(states, worlds, gains, cfg=cfg)
+
+    def results() -> list[Result]:
+        batches.clear()
+        out = dict(pair for part in run_worlds(specs, GAINS, cfg, chunk=8) for pair in part)
+        return [out[i] for i in range(len(specs))]
+
+    monkeypatch.setattr(stream, "advance", recorded)
+    monkeypatch.setattr(stream, "TAIL_MIN_SLOTS", 10**6)  # never moves
+    fixed = results()
+    assert set(batches) == {8}
+    monkeypatch.setattr(stream, "TAIL_MIN_SLOTS", 4)
+    monkeypatch.setattr(stream, "TAIL_FRACTION", 2)
+    moved = results()
+    assert sorted(set(batches), reverse=True) == [8, 4, 2] and batches == sorted(batches, reverse=True)
+    steps = sorted(int(r.steps) for r in fixed)
+    assert all(bool(r.reached) for r in fixed) and len(set(steps)) == len(steps)  # arrivals spread out
+    for spec, a, b in zip(specs, fixed, moved, strict=True):
+        _assert_identical(a, b, f"{spec.name} after the move")
 
 
 def test_another_padding_capacity_agrees_to_float32_tolerance(pool, mixed):

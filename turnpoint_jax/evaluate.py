@@ -47,6 +47,11 @@ from turnpoint_jax.world import (
 
 DEFAULT_CHUNK = 256  # slots of the streaming batch
 MIN_SLOTS = 2  # slots of the streaming batch at least (see run_worlds)
+# The tail of a stream (no world left to start): once at most 1 / TAIL_FRACTION of the slots still run,
+# the running rollouts move into a smaller batch, if the batch has at least TAIL_MIN_SLOTS slots per
+# device (below that, fewer slots save little of a step's time and cost one more program).
+TAIL_FRACTION = 4
+TAIL_MIN_SLOTS = 64
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,9 +152,12 @@ def run_worlds(
     run, so that each process runs the same program.
 
     The batch runs ``rollout.chunk_steps`` steps at a time; each finished rollout hands its slot to the next
-    world, so a long rollout does not hold up the others and nobody pays for the whole horizon. A
-    world's rollout is the same in any slot and beside any neighbours (steps are elementwise, finished
-    states frozen). Yields lists of (index into ``specs``, unbatched ``Result``) as rollouts finish.
+    world, so a long rollout does not hold up the others and nobody pays for the whole horizon. Once no
+    world is left to start and few slots still run (``TAIL_FRACTION``, ``TAIL_MIN_SLOTS``), the running
+    rollouts move, state and world, into a smaller batch (a power of two slots), so that the last long
+    rollouts do not step a batch of finished ones. A world's rollout is the same in any slot, beside any
+    neighbours and in any batch of two or more slots (steps are elementwise, finished states frozen).
+    Yields lists of (index into ``specs``, unbatched ``Result``) as rollouts finish.
     """
     specs = list(specs)
     if not specs:
@@ -177,6 +185,7 @@ def run_worlds(
     first = min(size, len(specs))
     slot_world = list(range(first)) + [-1] * (size - first)  # the world in each slot (-1: idle)
     upcoming = iter(range(first, len(specs)))
+    waiting = len(specs) - first  # worlds not started yet
     host_worlds = pack(slot_world)  # numpy copy, rows replaced as slots are refilled
     worlds = shard_batch(host_worlds, mesh)
     states = init_states(worlds, keys, cfg=cfg)
@@ -184,15 +193,30 @@ def run_worlds(
         states = advance(states, worlds, gains, cfg=cfg)
         done = np.asarray(states.done)
         finished = [s for s, i in enumerate(slot_world) if i >= 0 and done[s]]
-        if not finished:
-            continue
-        out = jax.tree.map(np.asarray, batch_results(states))
-        yield [(slot_world[s], unbatch(out, s)) for s in finished]
+        if finished:
+            out = jax.tree.map(np.asarray, batch_results(states))
+            yield [(slot_world[s], unbatch(out, s)) for s in finished]
         refill = []
         for s in finished:
             slot_world[s] = next(upcoming, -1)
             if slot_world[s] >= 0:
                 refill.append(s)
+                waiting -= 1
+        running = [s for s, i in enumerate(slot_world) if i >= 0]
+        if not waiting and not refill and running and per_device >= TAIL_MIN_SLOTS:
+            # The tail: the running rollouts (and copies of the first in the new batch's idle slots) go on
+            # in a batch of a power of two slots per device (few programs: 256, 64 and 16 slots for the
+            # defaults); their states carry on unchanged.
+            smaller = max(MIN_SLOTS, 1 << (-(-len(running) // mesh.size) - 1).bit_length())
+            if len(running) * TAIL_FRACTION <= size and smaller < per_device:
+                per_device, size = smaller, mesh.size * smaller
+                rows = np.asarray(running + [running[0]] * (size - len(running)))
+                slot_world = [slot_world[s] for s in running] + [-1] * (size - len(running))
+                host_worlds = jax.tree.map(lambda h, r=rows: h[r], host_worlds)
+                worlds = shard_batch(host_worlds, mesh)
+                states = shard_batch(jax.tree.map(lambda x, r=rows: np.asarray(x)[r], states), mesh)
+                keys = shard_batch(default_keys(size), mesh)
+                continue
         if refill:
             new = pack([slot_world[s] for s in refill])
             for host, fresh in zip(host_worlds, new, strict=True):
