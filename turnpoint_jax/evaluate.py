@@ -149,7 +149,7 @@ def run_worlds(
 
     ``slots`` fixes the slots per device (default ``slots_per_device`` of the worlds over this process's
     devices); the processes of a multi-process run pass the same value, computed over every device of the
-    run, so that each process runs the same program.
+    run, so that each process runs the same program (until its tail, which each process moves on its own).
 
     The batch runs ``rollout.chunk_steps`` steps at a time; each finished rollout hands its slot to the next
     world, so a long rollout does not hold up the others and nobody pays for the whole horizon. Once no
