@@ -184,8 +184,7 @@ def run_worlds(
 
     first = min(size, len(specs))
     slot_world = list(range(first)) + [-1] * (size - first)  # the world in each slot (-1: idle)
-    upcoming = iter(range(first, len(specs)))
-    waiting = len(specs) - first  # worlds not started yet
+    upcoming = first  # the next world to start
     host_worlds = pack(slot_world)  # numpy copy, rows replaced as slots are refilled
     worlds = shard_batch(host_worlds, mesh)
     states = init_states(worlds, keys, cfg=cfg)
@@ -198,15 +197,16 @@ def run_worlds(
             yield [(slot_world[s], unbatch(out, s)) for s in finished]
         refill = []
         for s in finished:
-            slot_world[s] = next(upcoming, -1)
+            slot_world[s] = upcoming if upcoming < len(specs) else -1
             if slot_world[s] >= 0:
                 refill.append(s)
-                waiting -= 1
+                upcoming += 1
         running = [s for s, i in enumerate(slot_world) if i >= 0]
-        if not waiting and not refill and running and per_device >= TAIL_MIN_SLOTS:
+        if upcoming == len(specs) and not refill and running and per_device >= TAIL_MIN_SLOTS:
             # The tail: the running rollouts (and copies of the first in the new batch's idle slots) go on
             # in a batch of a power of two slots per device (few programs: 256, 64 and 16 slots for the
-            # defaults); their states carry on unchanged.
+            # defaults); their states carry on unchanged. No world is left to start, so no fresh state (nor
+            # its keys) is made in this stream again.
             smaller = max(MIN_SLOTS, 1 << (-(-len(running) // mesh.size) - 1).bit_length())
             if len(running) * TAIL_FRACTION <= size and smaller < per_device:
                 per_device, size = smaller, mesh.size * smaller
@@ -215,7 +215,6 @@ def run_worlds(
                 host_worlds = jax.tree.map(lambda h, r=rows: h[r], host_worlds)
                 worlds = shard_batch(host_worlds, mesh)
                 states = shard_batch(jax.tree.map(lambda x, r=rows: np.asarray(x)[r], states), mesh)
-                keys = shard_batch(default_keys(size), mesh)
                 continue
         if refill:
             new = pack([slot_world[s] for s in refill])
