@@ -89,8 +89,19 @@ def _point_segment_distance(px, py, ax, ay, bx, by):
     """Distance from points (px, py) to segments [a, b]; all arrays broadcast together."""
     dx, dy = bx - ax, by - ay
     len2 = dx * dx + dy * dy
-    t = np.clip(((px - ax) * dx + (py - ay) * dy) / np.where(len2 > 0.0, len2, 1.0), 0.0, 1.0)
-    return np.hypot(px - ax - t * dx, py - ay - t * dy)
+    wx, wy = px - ax, py - ay
+    # t = clip((w . d) / |d|^2, 0, 1) and hypot(w - t d), operation for operation, in place on the
+    # pairwise tables (those of ``_clearance`` and ``_segments_blocked`` are most of a path's time).
+    t = wx * dx
+    t += wy * dy
+    t /= np.where(len2 > 0.0, len2, 1.0)
+    np.maximum(t, 0.0, out=t)
+    np.minimum(t, 1.0, out=t)
+    rx = t * dx
+    np.subtract(wx, rx, out=rx)
+    ry = np.multiply(t, dy, out=t)  # t is not needed after this
+    np.subtract(wy, ry, out=ry)
+    return np.hypot(rx, ry, out=ry)
 
 
 def _segment_segment_distance(px, py, qx, qy, ax, ay, bx, by):
@@ -241,55 +252,77 @@ def _arc_circles(g: _Grown) -> tuple[np.ndarray, np.ndarray]:
     return centres[keep], radii[keep]
 
 
-def _circle_cuts(c: np.ndarray, rho: float, g: _Grown) -> np.ndarray:
-    """Angles [rad] in [0, 2 pi) where circle (c, rho) crosses or touches a grown obstacle's boundary."""
-    angles = []
+def _circle_cuts(centres: np.ndarray, radii: np.ndarray, g: _Grown) -> tuple[np.ndarray, np.ndarray]:
+    """Angles [rad] in [0, 2 pi) where each circle (centres (Q, 2), radii (Q,)) crosses or touches a grown
+    obstacle's boundary, for every circle at once.
+
+    Returns:
+        angles (Q, A) and found (Q, A) bool: row q holds circle q's crossings where ``found``; A is the
+        same for every circle (two per other circle, four per capsule).
+    """
+    cx, cy, rho = centres[:, 0:1], centres[:, 1:2], radii[:, None]
+    angles, found = [], []
     # Circles: grown discs and the capsules' end circles.
     ends = np.concatenate([g.seg_a, g.seg_b])
     oc = np.concatenate([g.disc_c, ends])
-    orho = np.concatenate([g.disc_rho, np.full(len(ends), g.r)])
-    dx, dy = oc[:, 0] - c[0], oc[:, 1] - c[1]
-    d = np.hypot(dx, dy)
-    meet = (d > _SAME) & (d >= np.abs(rho - orho) - _TOL) & (d <= rho + orho + _TOL)
-    if np.any(meet):
-        dm, om = d[meet], orho[meet]
-        half = np.arccos(np.clip((dm * dm + rho * rho - om * om) / (2.0 * dm * rho), -1.0, 1.0))
-        base = np.arctan2(dy[meet], dx[meet])
+    orho = np.concatenate([g.disc_rho, np.full(len(ends), g.r)])[None, :]
+    if len(oc):
+        dx, dy = oc[None, :, 0] - cx, oc[None, :, 1] - cy
+        d = np.hypot(dx, dy)
+        meet = (d > _SAME) & (d >= np.abs(rho - orho) - _TOL) & (d <= rho + orho + _TOL)
+        dm = np.where(meet, d, 1.0)
+        half = np.arccos(np.clip((dm * dm + rho * rho - orho * orho) / (2.0 * dm * rho), -1.0, 1.0))
+        base = np.arctan2(dy, dx)
         angles += [base - half, base + half]
+        found += [meet, meet]
     # Offset sides of the capsules: lines at +-r from the axis, between its ends.
     if len(g.seg_a):
-        ux, uy = g.seg_b[:, 0] - g.seg_a[:, 0], g.seg_b[:, 1] - g.seg_a[:, 1]
+        ax, ay = g.seg_a[None, :, 0], g.seg_a[None, :, 1]
+        ux, uy = g.seg_b[None, :, 0] - ax, g.seg_b[None, :, 1] - ay
         length = np.hypot(ux, uy)
         ux, uy = ux / length, uy / length
-        lx = (c[0] - g.seg_a[:, 0]) * ux + (c[1] - g.seg_a[:, 1]) * uy  # centre along the axis
-        ly = -(c[0] - g.seg_a[:, 0]) * uy + (c[1] - g.seg_a[:, 1]) * ux  # centre across the axis
+        lx = (cx - ax) * ux + (cy - ay) * uy  # centre along the axis
+        ly = -(cx - ax) * uy + (cy - ay) * ux  # centre across the axis
         for side in (g.r, -g.r):
             disc = rho * rho - (side - ly) ** 2
             ok = disc >= -2.0 * _TOL * rho
             root = np.sqrt(np.clip(disc, 0.0, None))
             for t in (lx - root, lx + root):
-                on = ok & (t >= -_TOL) & (t <= length + _TOL)
-                px = g.seg_a[on, 0] + t[on] * ux[on] - side * uy[on]
-                py = g.seg_a[on, 1] + t[on] * uy[on] + side * ux[on]
-                angles.append(np.arctan2(py - c[1], px - c[0]))
+                px = ax + t * ux - side * uy
+                py = ay + t * uy + side * ux
+                angles.append(np.arctan2(py - cy, px - cx))
+                found.append(ok & (t >= -_TOL) & (t <= length + _TOL))
     if not angles:
-        return np.zeros(0)
-    return np.mod(np.concatenate(angles), _TWO_PI)
+        return np.zeros((len(centres), 0)), np.zeros((len(centres), 0), bool)
+    return np.mod(np.concatenate(angles, axis=1), _TWO_PI), np.concatenate(found, axis=1)
 
 
-def _free_pieces(c: np.ndarray, rho: float, g: _Grown) -> tuple[np.ndarray, np.ndarray]:
-    """Circle (c, rho) cut into pieces that are each wholly free or wholly blocked.
+def _free_pieces(centres: np.ndarray, radii: np.ndarray, g: _Grown) -> tuple[list, list]:
+    """Each circle cut into pieces that are each wholly free or wholly blocked.
+
+    The circles' crossings are found a block of circles at a time, and the mid points of every piece
+    of every circle are tested in one call.
 
     Returns:
-        starts (n,) [rad] sorted in [0, 2 pi): piece k runs from starts[k] to starts[k + 1], the last
-        one round to starts[0] + 2 pi; free (n,) bool.
+        starts and free, lists of Q arrays (n_q,): circle q's piece k runs from starts[q][k] [rad] (sorted
+        in [0, 2 pi)) to starts[q][k + 1], the last one round to starts[q][0] + 2 pi; free[q][k] bool.
     """
-    cuts = np.unique(_circle_cuts(c, rho, g))
-    if len(cuts) == 0:
-        cuts = np.zeros(1)
-    mid = 0.5 * (cuts + np.append(cuts[1:], cuts[0] + _TWO_PI))
-    pts = c[None, :] + rho * np.stack([np.cos(mid), np.sin(mid)], axis=1)
-    return cuts, _clearance(pts, g) >= -_TOL
+    starts = []
+    cols = 2 * (len(g.disc_c) + 2 * len(g.seg_a)) + 4 * len(g.seg_a)
+    step = _rows_per_chunk(cols)
+    for s in range(0, len(centres), step):
+        angles, found = _circle_cuts(centres[s : s + step], radii[s : s + step], g)
+        for row, keep in zip(angles, found, strict=True):
+            cuts = np.unique(row[keep])
+            starts.append(cuts if len(cuts) else np.zeros(1))
+    sizes = [len(c) for c in starts]
+    flat = np.concatenate(starts + [np.zeros(0)])
+    ends = np.concatenate([np.append(c[1:], c[0] + _TWO_PI) for c in starts] + [np.zeros(0)])
+    mid = 0.5 * (flat + ends)
+    circle = np.repeat(np.arange(len(starts)), sizes)
+    pts = centres[circle] + radii[circle, None] * np.stack([np.cos(mid), np.sin(mid)], axis=1)
+    free = _clearance(pts, g) >= -_TOL
+    return starts, np.split(free, np.cumsum(sizes)[:-1]) if starts else []
 
 
 # ---------------------------------------------------------------------------------------------
@@ -516,11 +549,7 @@ class _Graph(NamedTuple):
 def _free_arcs(g: _Grown) -> _Arcs:
     """Every arc circle cut into free and blocked pieces; the circles with no free piece dropped."""
     centres, radii = _arc_circles(g)
-    cut_list, free_list = [], []
-    for c, rho in zip(centres, radii, strict=True):
-        cuts, free = _free_pieces(c, float(rho), g)
-        cut_list.append(cuts)
-        free_list.append(free)
+    cut_list, free_list = _free_pieces(centres, radii, g)
     useful = np.array([bool(np.any(f)) for f in free_list], bool)  # circles not wholly blocked
     centres, radii = centres[useful], radii[useful]
     cut_list = [c for c, k in zip(cut_list, useful, strict=True) if k]
