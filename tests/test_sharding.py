@@ -137,11 +137,13 @@ print(json.dumps(out))
 
 
 # One process on four host devices runs the eval (its command line as arguments), then the batch
-# sharding checks, then the tuner's gradient (one JAX start-up instead of three).
+# sharding checks, then the tuner's gradient (one JAX start-up instead of three). The eval's one capacity
+# class is one program of the stream's step: fresh states are split over the devices as the step returns
+# them (``_cache_size``: the programs a jitted function holds, one per input layout).
 _FOUR_DEVICE_SCRIPT = (
-    "import sys\nfrom turnpoint_jax import cli\nassert cli.main(sys.argv[1:]) == 0\n"
-    + _SHARD_SCRIPT
-    + _TUNER_SCRIPT
+    "import importlib, sys\nfrom turnpoint_jax import cli\nassert cli.main(sys.argv[1:]) == 0\n"
+    "steps = importlib.import_module('turnpoint_jax.rollout')._advance._cache_size()\n"
+    "assert steps == 1, f'the stream compiled its step {steps} times'\n" + _SHARD_SCRIPT + _TUNER_SCRIPT
 )
 
 

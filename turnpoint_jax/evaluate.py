@@ -177,6 +177,11 @@ def run_worlds(
     keys = shard_batch(default_keys(size), mesh)  # simulate's default keys
     gains = replicate(gains, mesh)
 
+    def split(fresh: SimState) -> SimState:
+        # Fresh states split over the devices as ``advance`` returns them: their constant leaves would
+        # otherwise be replicated, and ``advance`` would compile a second time for its own outputs.
+        return fresh if mesh.size == 1 else shard_batch(fresh, mesh)
+
     def pack(indices) -> World:
         chosen = [specs[max(i, 0)] for i in indices]  # an idle slot holds a copy of the first world
         worlds = pack_worlds(chosen, segment_capacity=seg_cap, circle_capacity=circ_cap)
@@ -187,7 +192,7 @@ def run_worlds(
     upcoming = first  # the next world to start
     host_worlds = pack(slot_world)  # numpy copy, rows replaced as slots are refilled
     worlds = shard_batch(host_worlds, mesh)
-    states = init_states(worlds, keys, cfg=cfg)
+    states = split(init_states(worlds, keys, cfg=cfg))
     while any(i >= 0 for i in slot_world):
         states = advance(states, worlds, gains, cfg=cfg)
         done = np.asarray(states.done)
@@ -223,7 +228,7 @@ def run_worlds(
             worlds = shard_batch(host_worlds, mesh)
             mask = np.zeros(size, bool)
             mask[refill] = True
-            states = _restart(shard_batch(mask, mesh), init_states(worlds, keys, cfg=cfg), states)
+            states = split(_restart(shard_batch(mask, mesh), init_states(worlds, keys, cfg=cfg), states))
 
 
 @jax.jit
