@@ -111,6 +111,10 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
             "argument --cpu-devices: expected a positive integer up to 256",
         ),
         (["bench", "--worlds", "1000001"], "argument --worlds: expected a positive integer up to 1,000,000"),
+        (
+            ["eval", "builtin:paper", "--cpu-devices", "257"],
+            "argument --cpu-devices: expected a positive integer up to 256",
+        ),
         (["demo", "--worlds", "100000000"], "argument --worlds: expected a positive integer up to 1,000,000"),
         (
             [
@@ -156,6 +160,7 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
         "bench-boxes",
         "bench-cpu-devices",
         "bench-worlds",
+        "eval-cpu-devices",
         "demo-worlds",
         "tune-population",
         "tune-line-search",

@@ -136,10 +136,11 @@ print(json.dumps(out))
 """
 
 
-# One process on four host devices runs the eval (its command line as arguments), then the batch
-# sharding checks, then the tuner's gradient (one JAX start-up instead of three). The eval's one capacity
-# class is one program of the stream's step: fresh states are split over the devices as the step returns
-# them (``_cache_size``: the programs a jitted function holds, one per input layout).
+# One process on four host devices (the eval's --cpu-devices 4) runs the eval (its command line as
+# arguments), then the batch sharding checks, then the tuner's gradient (one JAX start-up instead of
+# three). The eval's one capacity class is one program of the stream's step: fresh states are split over
+# the devices as the step returns them (``_cache_size``: the programs a jitted function holds, one per
+# input layout).
 _FOUR_DEVICE_SCRIPT = (
     "import importlib, sys\nfrom turnpoint_jax import cli\nassert cli.main(sys.argv[1:]) == 0\n"
     "steps = importlib.import_module('turnpoint_jax.rollout')._advance._cache_size()\n"
@@ -147,11 +148,9 @@ _FOUR_DEVICE_SCRIPT = (
 )
 
 
-def _env(cache: Path, devices: int | None = None) -> dict[str, str]:
+def _env(cache: Path) -> dict[str, str]:
     env = dict(os.environ)
-    env.pop("XLA_FLAGS", None)
-    if devices is not None:
-        env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+    env.pop("XLA_FLAGS", None)  # a device count comes from the command line (--cpu-devices) alone
     env["JAX_PLATFORMS"] = "cpu"
     # The session's cache where there is one (tests/conftest.py), else this module's own.
     env["JAX_COMPILATION_CACHE_DIR"] = os.environ.get("JAX_COMPILATION_CACHE_DIR") or str(cache)
@@ -238,11 +237,11 @@ def reports(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sharding")
     cache = tmp / "cache"
     outputs = _two_processes(tmp, cache)
-    four = [*EVAL, "--json", str(tmp / "four.json")]
+    four = [*EVAL, "--json", str(tmp / "four.json"), "--cpu-devices", "4"]  # the rest of the script too
     outputs.update(
         _finish({
             "one": _cli([*EVAL, "--json", str(tmp / "one.json")], _env(cache)),
-            "four_devices": _python(["-c", _FOUR_DEVICE_SCRIPT, *four], _env(cache, devices=4)),
+            "four_devices": _python(["-c", _FOUR_DEVICE_SCRIPT, *four], _env(cache)),
         })
     )  # fmt: skip
     for name, (code, out, err) in outputs.items():

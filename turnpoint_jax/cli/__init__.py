@@ -5,7 +5,7 @@
                   [--frames N]
     turnpoint eval WORLDS... [--planner ...] [--gains ...] [--json OUT] [--csv OUT] [--plot OUT.png]
                    [--max-time S] [--data DIR] [--chunk N] [--no-shortest] [--progress | --no-progress]
-                   [--skip-invalid] [--resume]
+                   [--skip-invalid] [--resume] [--cpu-devices N]
     turnpoint compare SUITE... [--planners tps,vfh,cvm,dwa] [--gains NAME|FILE] [--json OUT] [--csv OUT]
                    [--plot OUT.png] [--max-time S] [--data DIR] [--chunk N] [--no-shortest] [--force]
     turnpoint gains [list | show [NAME|FILE] [--json]]

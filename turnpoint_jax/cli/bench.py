@@ -6,10 +6,18 @@ import argparse
 from typing import TextIO
 
 from turnpoint_jax import arguments
-from turnpoint_jax.cli.common import PROG, CliError, check_outputs, progress, robot_arg, robot_option
+from turnpoint_jax.cli.common import (
+    PROG,
+    CliError,
+    check_outputs,
+    cpu_devices_option,
+    progress,
+    robot_arg,
+    robot_option,
+    split_cpu,
+)
 from turnpoint_jax.generators import MAX_COUNT
 from turnpoint_jax.results import write_report
-from turnpoint_jax.sharding import MAX_CPU_DEVICES
 
 
 def add_parser(sub) -> None:
@@ -39,13 +47,7 @@ def add_parser(sub) -> None:
         metavar="NAME",
         help="planners to time (tps, vfh, cvm, dwa; default: all)",
     )
-    p.add_argument(
-        "--cpu-devices",
-        type=arguments.positive_int_up_to(MAX_CPU_DEVICES),
-        default=None,
-        metavar="N",
-        help=f"split the CPU into N devices (<= {MAX_CPU_DEVICES})",
-    )
+    cpu_devices_option(p)
     p.add_argument(
         "--skip",
         nargs="+",
@@ -69,13 +71,7 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
     except ValueError as e:
         raise CliError(f"--planners/--skip: {e}") from None
     check_outputs(args.force, args.json)
-    if args.cpu_devices is not None:
-        from turnpoint_jax.sharding import cpu_devices
-
-        try:
-            cpu_devices(args.cpu_devices)
-        except RuntimeError as e:
-            raise CliError(f"--cpu-devices: {e}") from None
+    split_cpu(args)
     opts = bench.BenchOptions(
         worlds=args.worlds,
         steps=args.steps,

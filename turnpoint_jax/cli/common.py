@@ -58,8 +58,35 @@ def host_port(text: str) -> str:
     return text
 
 
+def cpu_devices_option(p: argparse.ArgumentParser) -> None:
+    """--cpu-devices: this process's CPU split into several JAX devices (docs/scaling.md)."""
+    from turnpoint_jax.sharding import MAX_CPU_DEVICES
+
+    p.add_argument(
+        "--cpu-devices",
+        type=arguments.positive_int_up_to(MAX_CPU_DEVICES),
+        default=None,
+        metavar="N",
+        help=f"split the CPU into N devices, each running its share of the batch (<= {MAX_CPU_DEVICES})",
+    )
+
+
+def split_cpu(args: argparse.Namespace) -> None:
+    """Apply --cpu-devices (before anything starts JAX's CPU backend)."""
+    if args.cpu_devices is None:
+        return
+    from turnpoint_jax.sharding import cpu_devices
+
+    try:
+        cpu_devices(args.cpu_devices)
+    except RuntimeError as e:
+        raise CliError(f"--cpu-devices: {e}") from None
+
+
 def distributed_options(p: argparse.ArgumentParser) -> None:
-    """Several processes (machines) sharing one evaluation (turnpoint_jax.sharding, docs/scaling.md)."""
+    """Several devices or processes (machines) sharing one evaluation (turnpoint_jax.sharding,
+    docs/scaling.md)."""
+    cpu_devices_option(p)
     p.add_argument(
         "--coordinator",
         type=host_port,
@@ -88,9 +115,11 @@ def distributed_options(p: argparse.ArgumentParser) -> None:
 
 
 def start_processes(args: argparse.Namespace) -> None:
-    """Join a multi-process run if one is asked for (before anything else uses JAX)."""
+    """Split the CPU (--cpu-devices) and join a multi-process run if one is asked for (before anything
+    else uses JAX)."""
     from turnpoint_jax.sharding import initialize
 
+    split_cpu(args)
     n, i = args.num_processes, args.process_id
     if n is not None and i is not None and i >= n:
         raise CliError(f"--process-id {i} must be below --num-processes {n}")
