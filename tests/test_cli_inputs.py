@@ -115,6 +115,14 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
             ["eval", "builtin:paper", "--cpu-devices", "257"],
             "argument --cpu-devices: expected a positive integer up to 256",
         ),
+        (
+            ["compare", "builtin:paper", "--cpu-devices", "0"],
+            "argument --cpu-devices: expected a positive integer, got '0'",
+        ),
+        (
+            ["tune", "--train", "random:2", "--val", "random:1", "--steps", "1", "--cpu-devices", "1e3"],
+            "argument --cpu-devices: expected a positive integer, got '1e3'",
+        ),
         (["demo", "--worlds", "100000000"], "argument --worlds: expected a positive integer up to 1,000,000"),
         (
             [
@@ -161,6 +169,8 @@ def test_eval_plot_draws_a_png_grid(tmp_path, capsys):
         "bench-cpu-devices",
         "bench-worlds",
         "eval-cpu-devices",
+        "compare-cpu-devices",
+        "tune-cpu-devices",
         "demo-worlds",
         "tune-population",
         "tune-line-search",

@@ -8,10 +8,12 @@
                    [--skip-invalid] [--resume] [--cpu-devices N]
     turnpoint compare SUITE... [--planners tps,vfh,cvm,dwa] [--gains NAME|FILE] [--json OUT] [--csv OUT]
                    [--plot OUT.png] [--max-time S] [--data DIR] [--chunk N] [--no-shortest] [--force]
+                   [--cpu-devices N]
     turnpoint gains [list | show [NAME|FILE] [--json]]
     turnpoint field WORLD --plot OUT.png [--gains ...] [--turning-point X,Y] [--fields NAMES] [--profile]
     turnpoint tune --train SPEC... --val SPEC... --steps N --out DIR [--method grad|cmaes|random] [--resume]
                    [--batch B] [--seed S] [--max-time S] [--force] [--gains START] [--tune-rd] [--data DIR]
+                   [--cpu-devices N]
     turnpoint demo [--out DIR] [--worlds N] [--planners LIST] [--gains ...] [--settings ...] [--max-time S]
                    [--no-animation] [--force]   (also: turnpoint, no arguments)
 

@@ -13,6 +13,7 @@ from turnpoint_jax.cli.common import (
     batch_options,
     check_outputs,
     check_world_settings,
+    cpu_devices_option,
     horizon_text,
     output_options,
     planner_list,
@@ -20,6 +21,7 @@ from turnpoint_jax.cli.common import (
     robot_arg,
     sim_config,
     simulate_worlds,
+    split_cpu,
     tuned_gains,
     warn,
     with_robot,
@@ -51,6 +53,7 @@ def add_parser(sub) -> None:
     )
     p_compare.add_argument("--no-shortest", action="store_true", help="skip the true shortest paths")
     batch_options(p_compare, progress_default="on a terminal")
+    cpu_devices_option(p_compare)
     p_compare.set_defaults(func=cmd_compare)
 
 
@@ -58,6 +61,7 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
     """``turnpoint compare``: several planners on the same suites, tabulated as the paper's Tables 3-4."""
     from turnpoint_jax.compare import compare, compare_csv_rows, suite_tables
 
+    split_cpu(args)  # before anything starts JAX
     suites = resolve_suites(args.worlds, data_dir=args.data)
     from turnpoint_jax.baselines import DEFAULT_PARAMS, default_params
 
