@@ -23,7 +23,7 @@ from optimise.estimators import ESTIMATORS, SHAPINGS
 from optimise.methods import Hyper
 from optimise.tune import METHODS, OUTPUT_FILES
 from turnpoint_jax.arguments import max_time, positive_int, positive_int_up_to  # shared by every command
-from turnpoint_jax.cli.common import cpu_devices_option, gains_settings_default, settings_option, split_cpu
+from turnpoint_jax.cli.common import cpu_devices_option, gains_settings_default, settings_option
 from turnpoint_jax.files import check_writable
 from turnpoint_jax.turning_point import parse_settings
 
@@ -372,7 +372,6 @@ def _robot_name(train, robot) -> str:
 def _run(args: argparse.Namespace, out: TextIO) -> int:
     from optimise.tune import RunError, Tuner
 
-    split_cpu(args)  # before anything starts JAX
     _check_out(args.out)
     if args.steps is None and args.time_budget is None:
         raise _cli_error("give --steps N, --time-budget SECONDS, or both")

@@ -14,7 +14,6 @@ from turnpoint_jax.cli.common import (
     progress,
     robot_arg,
     robot_option,
-    split_cpu,
 )
 from turnpoint_jax.generators import MAX_COUNT
 from turnpoint_jax.results import write_report
@@ -71,7 +70,6 @@ def cmd_bench(args: argparse.Namespace, out: TextIO) -> int:
     except ValueError as e:
         raise CliError(f"--planners/--skip: {e}") from None
     check_outputs(args.force, args.json)
-    split_cpu(args)
     opts = bench.BenchOptions(
         worlds=args.worlds,
         steps=args.steps,

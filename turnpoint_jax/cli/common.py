@@ -72,8 +72,8 @@ def cpu_devices_option(p: argparse.ArgumentParser) -> None:
 
 
 def split_cpu(args: argparse.Namespace) -> None:
-    """Apply --cpu-devices (before anything starts JAX's CPU backend)."""
-    if args.cpu_devices is None:
+    """Apply --cpu-devices where the command has it (the entry point calls this before the command)."""
+    if getattr(args, "cpu_devices", None) is None:
         return
     from turnpoint_jax.sharding import cpu_devices
 
@@ -115,11 +115,9 @@ def distributed_options(p: argparse.ArgumentParser) -> None:
 
 
 def start_processes(args: argparse.Namespace) -> None:
-    """Split the CPU (--cpu-devices) and join a multi-process run if one is asked for (before anything
-    else uses JAX)."""
+    """Join a multi-process run if one is asked for (before anything else uses JAX)."""
     from turnpoint_jax.sharding import initialize
 
-    split_cpu(args)
     n, i = args.num_processes, args.process_id
     if n is not None and i is not None and i >= n:
         raise CliError(f"--process-id {i} must be below --num-processes {n}")

@@ -21,7 +21,6 @@ from turnpoint_jax.cli.common import (
     robot_arg,
     sim_config,
     simulate_worlds,
-    split_cpu,
     tuned_gains,
     warn,
     with_robot,
@@ -61,7 +60,6 @@ def cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
     """``turnpoint compare``: several planners on the same suites, tabulated as the paper's Tables 3-4."""
     from turnpoint_jax.compare import compare, compare_csv_rows, suite_tables
 
-    split_cpu(args)  # before anything starts JAX
     suites = resolve_suites(args.worlds, data_dir=args.data)
     from turnpoint_jax.baselines import DEFAULT_PARAMS, default_params
 

@@ -6,7 +6,7 @@ import sys
 from collections.abc import Sequence
 
 from turnpoint_jax import compile_cache
-from turnpoint_jax.cli.common import PROG, CliError, UsageError, warn
+from turnpoint_jax.cli.common import PROG, CliError, UsageError, split_cpu, warn
 from turnpoint_jax.cli.parser import build_parser
 from turnpoint_jax.files import InputError
 from turnpoint_jax.gains_io import GainsError
@@ -42,6 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return e.code if isinstance(e.code, int) else 0
     compile_cache.enable(warn=warn)  # compiled programs are kept between calls (compile_cache.py)
     try:
+        split_cpu(args)  # --cpu-devices, before the command starts JAX's CPU backend
         return args.func(args, sys.stdout)
     except (WorldError, GainsError, InputError, SpecError, CliError) as e:  # InputError: journal too
         return _error(str(e))
